@@ -1,0 +1,174 @@
+"""The `choreo` command line. Only this module prints and chooses exit codes."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, TextIO
+
+from choreolang import __version__
+
+if TYPE_CHECKING:
+    from choreolang.pipeline import CheckResult
+    from choreolang.render import FileReport
+
+EXIT_OK = 0
+EXIT_ERRORS = 1
+EXIT_USAGE = 2  # usage, I/O or internal errors
+
+FORMATS = ("human", "short", "json", "github")
+STDIN = "-"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run `choreo` with `argv` (default: the process arguments); returns the exit code."""
+    parser = _argument_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exit_:  # argparse has printed its usage message
+        return int(exit_.code) if isinstance(exit_.code, int) else EXIT_USAGE
+    handler = getattr(args, "handler", None)
+    if handler is None:
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    try:
+        code: int = handler(args)
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:  # `choreo check ... | head`
+        sys.stderr.close()
+        return EXIT_OK
+    return code
+
+
+def _argument_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="choreo",
+        description="Check, compile and simulate choreographies of robots driving in formation.",
+    )
+    parser.add_argument("--version", action="version", version=f"choreo {__version__}")
+    commands = parser.add_subparsers(title="commands", metavar="COMMAND")
+
+    check = commands.add_parser(
+        "check",
+        help="parse and check scenarios; exit 1 when any has errors",
+        description="Parse and check scenario files (`-` reads standard input).",
+    )
+    check.add_argument("files", nargs="+", metavar="FILE", help="scenario files, or - for stdin")
+    _add_output_options(check)
+    check.set_defaults(handler=_run_check)
+
+    demo = commands.add_parser(
+        "demo",
+        help="print a commented tutorial scenario",
+        description="Print a commented scenario that uses every instruction and passes check.",
+    )
+    demo.set_defaults(handler=_run_demo)
+    return parser
+
+
+def _add_output_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--format", choices=FORMATS, default="human", help="diagnostic format (default: human)"
+    )
+    parser.add_argument(
+        "--color",
+        choices=("auto", "always", "never"),
+        default="auto",
+        help="colour human output (default: auto; NO_COLOR is honoured)",
+    )
+
+
+# ---------------------------------------------------------------------------- check
+
+
+def _read(path: str) -> bytes | None:
+    """The file's bytes, or None after printing one line saying why it cannot be read."""
+    try:
+        if path == STDIN:
+            return sys.stdin.buffer.read()
+        with open(path, "rb") as f:
+            return f.read()
+    except OSError as error:
+        reason = error.strerror or str(error)
+        print(f"choreo: error: cannot read '{path}': {reason}", file=sys.stderr)
+        return None
+
+
+def _check_one(name: str, data: bytes) -> CheckResult:
+    """Check one file; an exception inside choreo becomes an E001 diagnostic, not a traceback."""
+    from choreolang import codes
+    from choreolang.pipeline import CheckResult, check_bytes, decode
+    from choreolang.source import Span
+
+    try:
+        return check_bytes(name, data)
+    except Exception as error:  # report, never crash: this is the one catch-all
+        if os.environ.get("CHOREO_DEBUG"):
+            raise
+        source, _ = decode(name, data)
+        diagnostic = codes.INTERNAL_ERROR.at(
+            Span(0, 0),
+            f"internal error: {type(error).__name__}: {error}",
+            hint="this is a bug in choreo; set CHOREO_DEBUG=1 for the traceback and report it",
+        )
+        return CheckResult(source, None, (diagnostic,))
+
+
+def _run_check(args: argparse.Namespace) -> int:
+    from choreolang.render import FileReport
+
+    reports: list[FileReport] = []
+    io_failed = internal = False
+    for path in args.files:
+        data = _read(path)
+        if data is None:
+            io_failed = True
+            continue
+        result = _check_one("<stdin>" if path == STDIN else path, data)
+        internal |= any(d.code.startswith("E") for d in result.diagnostics)
+        reports.append(FileReport(result.source, result.diagnostics))
+    _emit(reports, args.format, args.color, sys.stdout)
+    if io_failed or internal:
+        return EXIT_USAGE
+    has_errors = any(d.is_error for r in reports for d in r.diagnostics)
+    return EXIT_ERRORS if has_errors else EXIT_OK
+
+
+def _emit(reports: list[FileReport], fmt: str, color: str, out: TextIO) -> None:
+    from choreolang import render
+
+    if fmt == "json":
+        out.write(render.render_json(reports))
+        return
+    if fmt in ("short", "github"):
+        one = render.render_short if fmt == "short" else render.render_github
+        out.write("".join(one(r) for r in reports))
+        return
+    if not reports:
+        return
+    from rich.console import Console
+
+    console = Console(
+        file=out,
+        force_terminal=True if color == "always" else None,
+        no_color=color == "never" or None,
+        highlight=False,
+        soft_wrap=True,
+    )
+    for report in reports:
+        render.render_human(report, console)
+    text, style = render.summary_line(reports)
+    console.print(text, style=style, highlight=False)
+
+
+# ---------------------------------------------------------------------------- demo
+
+
+def _run_demo(args: argparse.Namespace) -> int:
+    from choreolang.demo import demo_text
+
+    sys.stdout.write(demo_text())
+    return EXIT_OK

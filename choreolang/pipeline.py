@@ -1,0 +1,69 @@
+"""The stages behind `choreo check`, run in order on one source file.
+
+Each stage returns values and diagnostics; nothing here prints or exits. Today: decoding and
+parsing (with the block structure); the semantic checker, compiler and verifier plug in here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from choreolang import codes
+from choreolang.ast import Program
+from choreolang.diagnostics import Diagnostic
+from choreolang.source import SourceFile, Span
+
+_BOM = b"\xef\xbb\xbf"
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """What `check` found in one file: the program (None when it did not parse) and findings."""
+
+    source: SourceFile
+    program: Program | None
+    diagnostics: tuple[Diagnostic, ...]
+
+    @property
+    def has_errors(self) -> bool:
+        """True when any diagnostic is an error."""
+        return any(d.is_error for d in self.diagnostics)
+
+
+def decode(name: str, data: bytes) -> tuple[SourceFile, Diagnostic | None]:
+    """Decode UTF-8 (a leading BOM is dropped); on bad bytes, a P001 naming the byte offset.
+
+    The returned source is always renderable: undecodable bytes become U+FFFD.
+    """
+    body = data[len(_BOM) :] if data.startswith(_BOM) else data
+    skipped = len(data) - len(body)
+    try:
+        return SourceFile(name, body.decode("utf-8")), None
+    except UnicodeDecodeError as error:
+        source = SourceFile(name, body.decode("utf-8", errors="replace"))
+        offset = len(body[: error.start].decode("utf-8"))
+        bad = " ".join(f"0x{b:02x}" for b in body[error.start : error.end])
+        noun = "byte" if error.end - error.start == 1 else "bytes"
+        diagnostic = codes.NOT_UTF8.at(
+            Span(offset, offset + 1),
+            f"not valid UTF-8: {noun} {bad} at byte offset {error.start + skipped}",
+            label="not UTF-8",
+            hint="save the scenario as UTF-8 text",
+        )
+        return source, diagnostic
+
+
+def check_source(source: SourceFile) -> CheckResult:
+    """Run every stage that applies; later stages run only on what earlier ones accepted."""
+    from choreolang.parser import parse
+
+    parsed = parse(source)
+    return CheckResult(source, parsed.program, parsed.diagnostics)
+
+
+def check_bytes(name: str, data: bytes) -> CheckResult:
+    """Decode, then check; undecodable input stops after its P001."""
+    source, error = decode(name, data)
+    if error is not None:
+        return CheckResult(source, None, (error,))
+    return check_source(source)
