@@ -102,6 +102,17 @@ GROUP_OUTSIDE_BLOCK = _register(
     _HEADER + "groups\ng1 R1\nstart\nrow R1,R2 0 1.2\n",
 )
 
+RESERVED_NAME = _register(
+    "P008",
+    "reserved-name",
+    _E,
+    "A keyword used as the name of a robot, a group or a model.",
+    "Keywords (`robots`, `groups`, `start`, the shapes and the instructions) are reserved: a "
+    "role or group called `row` or `move` would read like an instruction.",
+    "robots row R2\n",
+    "robots R1 R2\n",
+)
+
 # ---------------------------------------------------------------------------- parse: lines
 
 UNKNOWN_WORD = _register(

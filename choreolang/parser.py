@@ -304,6 +304,12 @@ def _line_error(error: UnexpectedInput, text: str, offset: int) -> Diagnostic:
     index = next((i for i, w in enumerate(args) if w.span.start <= pos < w.span.end), None)
     at_end = isinstance(error, UnexpectedToken) and error.token.type in _LINE_END
     if at_end or (index is None and pos >= (args[-1].span.end if args else head.span.end)):
+        if args and args[-1].text[-1] in ",;:":  # `1;1;`, `R3:`: the last word is unfinished
+            last = args[-1]
+            if keyword.kind is lang.KeywordKind.SHAPE:
+                where = "the arrangement" if len(args) == 1 else keyword.params[len(args) - 1].name
+                return _separator_error(last, where, "an item")
+            return _name_error(last, "role")
         return _missing(keyword, head, args)
     if index is None:  # between words: a character Lark saw in the gap
         return _bad_character(text, offset, pos)
@@ -450,7 +456,7 @@ def _malformed_number(word: _Word) -> Diagnostic:
             "only finite decimal numbers are allowed",
             "write a decimal number such as `2.5`",
         )
-    elif re.fullmatch(r"[+-]?(\d+\.?\d*|\.\d+)[eE][+-]?\d+", text):
+    elif re.fullmatch(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)[eE][+-]?[0-9]+", text):
         reason = "numbers have no exponent"
         hint = "write the number out in decimal"
         try:
@@ -461,7 +467,7 @@ def _malformed_number(word: _Word) -> Diagnostic:
             pass
     elif re.fullmatch(r"[+-]?\d+,\d+", text):
         reason, hint = "the decimal separator is a point", f"write `{text.replace(',', '.')}`"
-    elif re.fullmatch(r"[+-]?(\d+\.?\d*|\.\d+)[A-Za-z]+", text):
+    elif re.fullmatch(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)[A-Za-z]+", text):
         reason, hint = "numbers carry no unit", "write the bare number (metres, degrees, seconds)"
     elif re.fullmatch(r"[+-]?\d{10,}(\.\d*)?|[+-]?\d*\.\d{17,}", text):
         reason = "it has too many digits"
@@ -492,6 +498,13 @@ def _name_error(word: _Word, noun: str) -> Diagnostic:
             f"{noun} `{text}` must start with a letter or `_`",
             label=f"not a {noun} name",
             hint=f"rename it, e.g. `R{text}`" if text[:1].isdigit() else None,
+        )
+    if text.endswith(":"):
+        return codes.BAD_NAME.at(
+            word.span,
+            f"`{text}` names no model after `:`",
+            label="expected a model name",
+            hint=f"write `{text}husky` (or tradr, sim2d), or leave out the `:`",
         )
     bad = next((ch for ch in text if not _NAME_CHAR.match(ch) and ch not in ",;:"), None)
     if bad is None:
@@ -629,9 +642,11 @@ def _assemble(
                 diagnostics.append(_duplicate_robots(statement, robots if robots_seen else None))
             continue
         if robots is None and not diagnostics:
+            robots = RobotsLine((), Span(0, 0), Span(0, 0))  # report it once
             if first_broken is None or first_broken > statement.span.start:
                 diagnostics.append(_missing_robots(statement))
-            robots = RobotsLine((), Span(0, 0), Span(0, 0))  # report it once
+                if diagnostics[-1].code == codes.UNKNOWN_WORD.code:
+                    continue  # `robot R1 R2`: a misspelled robots line, said once
         if isinstance(statement, _GroupsOpen):
             if groups_open is None and not body:
                 groups_open, in_groups = statement, True
@@ -678,7 +693,26 @@ def _assemble(
         if first_broken is None:
             diagnostics.append(_empty(source))
         robots = RobotsLine((), Span(0, 0), Span(0, 0))
+    diagnostics.extend(_reserved_names(robots, block))
     return Program(robots, block, tuple(body), comments), diagnostics
+
+
+def _reserved_names(robots: RobotsLine, block: GroupsBlock | None) -> list[Diagnostic]:
+    """Keywords are reserved: a robot, group or model named `move` is refused where declared."""
+    declared = [(d.role, "robot") for d in robots.robots]
+    declared += [(d.model, "model") for d in robots.robots if d.model is not None]
+    if block is not None:
+        declared += [(g.name, "group") for g in block.groups]
+    return [
+        codes.RESERVED_NAME.at(
+            name.span,
+            f"`{name.text}` is a keyword and cannot name a {what}",
+            label="reserved",
+            hint=f"choose another name, e.g. `{name.text}1`" if what != "model" else None,
+        )
+        for name, what in declared
+        if name.text in lang.BY_WORD
+    ]
 
 
 def _empty(source: SourceFile) -> Diagnostic:
