@@ -1,0 +1,330 @@
+"""The arithmetic of plan evaluation: interpolation tables, profiles and the slot kinematics.
+
+Every formula is written once and runs on two backends: `SCALAR` (Python floats, `math`,
+`bisect` — fast for a robot asking for one slot at 10–50 Hz) and `ARRAY` (numpy arrays — for
+the verifier and the simulator asking for thousands of times at once). The backends differ only
+in how they branch, search and gather, so the scalar and vectorised answers are the same
+numbers.
+
+Notation (docs/plan-format.md has the full story): a leader's sample rows give its arc length
+`s` over time and its path (x, y, theta, kappa) over arc length. Both are interpolated by C1
+piecewise-cubic Hermite polynomials whose slopes are the sampled derivatives (v = ds/dt,
+cos/sin theta = dx/ds, dy/ds, kappa = dtheta/ds), so the interpolant passes through every
+sample and is exact for constant-acceleration speed profiles and clothoid paths.
+"""
+
+from __future__ import annotations
+
+import math
+from bisect import bisect_right
+from typing import Any, List, Tuple
+
+import numpy as np
+
+# The quintic "smootherstep" 6u^5 - 15u^4 + 10u^3: zero first and second derivatives at both
+# ends, so a morph or a turn starts and ends without a jump in speed or turn rate.
+SMOOTH_PEAK_SLOPE = 15.0 / 8.0
+"""max |dσ/du| of the profile, reached at u = 1/2."""
+SMOOTH_PEAK_CURVATURE = 10.0 / math.sqrt(3.0)
+"""max |d²σ/du²| of the profile, reached at u = 1/2 ∓ 1/(2√3)."""
+
+# Below this squared speed-direction norm the direction of travel is undefined (the slot sits
+# on its path's centre of curvature); the heading correction is then taken as not turning.
+_DIRECTION_EPS = 1e-18
+
+
+def smooth_profile(u: Any) -> Tuple[Any, Any, Any]:
+    """σ(u), σ'(u), σ''(u) of the smootherstep for u in [0, 1] (scalar or array)."""
+    one_minus = 1.0 - u
+    sigma = u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
+    dsigma = 30.0 * u * u * one_minus * one_minus
+    ddsigma = 60.0 * u * one_minus * (1.0 - 2.0 * u)
+    return sigma, dsigma, ddsigma
+
+
+class _ScalarOps:
+    """Backend for one evaluation at a time: Python floats."""
+
+    sin = staticmethod(math.sin)
+    cos = staticmethod(math.cos)
+    atan2 = staticmethod(math.atan2)
+    hypot = staticmethod(math.hypot)
+    fabs = staticmethod(abs)
+
+    @staticmethod
+    def clip(x: float, lo: float, hi: float) -> float:
+        return lo if x < lo else (hi if x > hi else x)
+
+    @staticmethod
+    def where(cond: bool, a: float, b: float) -> float:
+        return a if cond else b
+
+    @staticmethod
+    def rows(table: "CubicTable", x: float) -> Tuple[float, ...]:
+        i = bisect_right(table.knots_list, x) - 1
+        last = len(table.rows_list) - 1
+        return table.rows_list[0 if i < 0 else (last if i > last else i)]
+
+
+class _ArrayOps:
+    """Backend for many evaluations at once: numpy arrays of equal shape."""
+
+    sin = staticmethod(np.sin)
+    cos = staticmethod(np.cos)
+    atan2 = staticmethod(np.arctan2)
+    hypot = staticmethod(np.hypot)
+    fabs = staticmethod(np.abs)
+    clip = staticmethod(np.clip)
+    where = staticmethod(np.where)
+
+    @staticmethod
+    def rows(table: "CubicTable", x: np.ndarray) -> np.ndarray:
+        i = np.searchsorted(table.knots, x, side="right") - 1
+        np.clip(i, 0, len(table.rows_list) - 1, out=i)
+        # Gathered column by column, so that rows(...)[j] is column j for both backends and
+        # every column is contiguous for the arithmetic that follows.
+        return np.take(table.columns, i, axis=1)
+
+
+SCALAR = _ScalarOps()
+ARRAY = _ArrayOps()
+
+
+class CubicTable:
+    """Several C1 piecewise-cubic Hermite channels over one strictly increasing knot vector.
+
+    Row k holds the interval's left knot, then for every channel the power-basis coefficients
+    c0..c3 of value(x) = c0 + c1·h + c2·h² + c3·h³ with h = x − knot_k.
+    """
+
+    def __init__(self, knots: np.ndarray, channels: List[Tuple[np.ndarray, np.ndarray]]) -> None:
+        if len(knots) < 2:
+            raise ValueError("CubicTable needs at least two knots")
+        h = np.diff(knots)
+        columns = [knots[:-1]]
+        for values, slopes in channels:
+            secant = np.diff(values) / h
+            m0 = slopes[:-1]
+            m1 = slopes[1:]
+            columns += [
+                values[:-1],
+                m0,
+                (3.0 * secant - 2.0 * m0 - m1) / h,
+                (m0 + m1 - 2.0 * secant) / (h * h),
+            ]
+        self.knots = np.ascontiguousarray(knots, dtype=float)
+        self.knots.flags.writeable = False
+        self.rows = np.ascontiguousarray(np.stack(columns, axis=1))
+        self.rows.flags.writeable = False
+        self.columns = np.ascontiguousarray(self.rows.T)
+        self.columns.flags.writeable = False
+        self.knots_list = self.knots.tolist()
+        self.rows_list = [tuple(row) for row in self.rows.tolist()]
+        self.first = float(knots[0])
+        self.last = float(knots[-1])
+
+
+def _monotone_slopes(t: np.ndarray, s: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Sampled speeds limited so that the cubic s(t) never runs backwards.
+
+    Fritsch–Carlson: a Hermite cubic is monotone when both end slopes lie within three times
+    its secant slope. Consistent samples are left alone (an interval of constant acceleration
+    from rest has end slopes of 0 and twice its secant); the limiter only matters where a
+    generator wrote a speed that its arc lengths contradict.
+    """
+    secant = np.diff(s) / np.diff(t)
+    limit = np.full(len(s), np.inf)
+    limit[:-1] = np.minimum(limit[:-1], 3.0 * secant)
+    limit[1:] = np.minimum(limit[1:], 3.0 * secant)
+    return np.clip(v, 0.0, limit)
+
+
+class LeaderTable:
+    """One leader's interpolants: arc length over time, and its path over arc length."""
+
+    def __init__(self, leader_id: str, samples: np.ndarray) -> None:
+        t, x, y, theta, v, _omega, s, kappa = (samples[:, j] for j in range(8))
+        self.leader_id = leader_id
+        theta = np.unwrap(theta)
+        if len(t) == 1:
+            # A leader with one sample never moves: hold it with a flat second sample.
+            t = np.array([t[0], t[0] + 1.0])
+            s = np.array([s[0], s[0]])
+            v = np.zeros(2)
+        self.time = CubicTable(t, [(s, _monotone_slopes(t, s, v))])
+
+        # Knots of the path: distinct arc lengths. Samples at rest repeat an arc length (the
+        # validator made sure they repeat the pose too); creeping steps below a micrometre
+        # carry no geometry and would only make the cubic's coefficients explode.
+        keep = [0]
+        for k in range(1, len(s)):
+            if s[k] - s[keep[-1]] >= 1e-6:
+                keep.append(k)
+        idx = np.array(keep)
+        ks, kx, ky, kth, kkap = s[idx], x[idx], y[idx], theta[idx], kappa[idx]
+        if len(idx) == 1:
+            # A path of one point: extend it straight along its heading (kappa 0), which is
+            # also what evaluation does beyond either end of any path.
+            ks = np.array([ks[0], ks[0] + 1.0])
+            kx = np.array([kx[0], kx[0] + math.cos(kth[0])])
+            ky = np.array([ky[0], ky[0] + math.sin(kth[0])])
+            kth = np.array([kth[0], kth[0]])
+            kkap = np.zeros(2)
+        self.path = CubicTable(ks, [(kx, np.cos(kth)), (ky, np.sin(kth)), (kth, kkap)])
+
+    def s_at(self, ops: Any, t: Any) -> Tuple[Any, Any]:
+        """Arc length s (m) and its rate ds/dt (m/s) at time t; held before and after."""
+        table = self.time
+        tc = ops.clip(t, table.first, table.last)
+        r = ops.rows(table, tc)
+        h = tc - r[0]
+        s = r[1] + h * (r[2] + h * (r[3] + h * r[4]))
+        sdot = r[2] + h * (2.0 * r[3] + 3.0 * h * r[4])
+        return s, ops.where(tc == t, sdot, 0.0)
+
+    def path_at(self, ops: Any, s: Any) -> Tuple[Any, Any, Any, Any, Any]:
+        """Path point (x, y), heading theta, curvature kappa and dkappa/ds at arc length s.
+
+        Beyond either end the path continues straight along the end heading (kappa 0): behind
+        the first sample that is where a row behind the leader waits before it starts.
+        """
+        table = self.path
+        sc = ops.clip(s, table.first, table.last)
+        r = ops.rows(table, sc)
+        h = sc - r[0]
+        theta = r[9] + h * (r[10] + h * (r[11] + h * r[12]))
+        kappa = r[10] + h * (2.0 * r[11] + 3.0 * h * r[12])
+        dkappa = 2.0 * r[11] + 6.0 * h * r[12]
+        beyond = s - sc
+        x = r[1] + h * (r[2] + h * (r[3] + h * r[4])) + beyond * ops.cos(theta)
+        y = r[5] + h * (r[6] + h * (r[7] + h * r[8])) + beyond * ops.sin(theta)
+        inside = beyond == 0.0
+        return x, y, theta, ops.where(inside, kappa, 0.0), ops.where(inside, dkappa, 0.0)
+
+    def pose_at(self, ops: Any, t: Any) -> Tuple[Any, Any, Any]:
+        """The leader's (x, y, theta) at time t."""
+        s, _ = self.s_at(ops, t)
+        x, y, theta, _, _ = self.path_at(ops, s)
+        return x, y, theta
+
+
+class SegmentTable:
+    """One assignment segment ready to evaluate: its leader and its offset morph."""
+
+    def __init__(
+        self,
+        t0: float,
+        t1: float,
+        leader: LeaderTable,
+        offset_from: Tuple[float, float],
+        offset_to: Tuple[float, float],
+    ) -> None:
+        self.t0 = t0
+        self.t1 = t1
+        self.leader = leader
+        self.ds_from, self.d_from = offset_from
+        self.dds = offset_to[0] - offset_from[0]
+        self.dd = offset_to[1] - offset_from[1]
+        self.morphs = offset_from != offset_to
+        self.s_start = float(leader.s_at(SCALAR, t0)[0])
+        self.travel_m = float(leader.s_at(SCALAR, t1)[0]) - self.s_start
+        # A whole multiple of 2π chosen when the plan is built so that the heading stays
+        # continuous when the role changes leaders.
+        self.theta_shift = 0.0
+
+    def state_at(self, ops: Any, t: Any, moving: Any) -> Tuple[Any, Any, Any, Any, Any]:
+        """(x, y, theta, v, omega) of the slot at times t within [t0, t1].
+
+        `moving` is 1 where the role is really inside this segment at that time and 0 where
+        it holds the segment's end pose (so the twist is zero there).
+        """
+        leader = self.leader
+        s_lead, sdot = leader.s_at(ops, t)
+        sdot = sdot * moving
+        if self.morphs:
+            travel = self.travel_m
+            u = ops.clip((s_lead - self.s_start) / travel, 0.0, 1.0)
+            sigma, dsigma, ddsigma = smooth_profile(u)
+            ds = self.ds_from + self.dds * sigma
+            d = self.d_from + self.dd * sigma
+            # Derivatives with respect to the leader's arc length, not time: the morph is a
+            # shape along the path, so it pauses when the leader pauses.
+            g1 = 1.0 - self.dds * dsigma / travel
+            g2 = -self.dds * ddsigma / (travel * travel)
+            d1 = self.dd * dsigma / travel
+            d2 = self.dd * ddsigma / (travel * travel)
+        else:
+            ds, d, g1, g2, d1, d2 = self.ds_from, self.d_from, 1.0, 0.0, 0.0, 0.0
+        px, py, theta_path, kappa, dkappa = leader.path_at(ops, s_lead - ds)
+        x, y, theta, v_per_s, w_per_s = frenet_slot(
+            ops, px, py, theta_path, kappa, dkappa, d, g1, g2, d1, d2
+        )
+        return x, y, theta + self.theta_shift, sdot * v_per_s, sdot * w_per_s
+
+
+def frenet_slot(
+    ops: Any,
+    px: Any,
+    py: Any,
+    theta_path: Any,
+    kappa: Any,
+    dkappa: Any,
+    d: Any,
+    g1: Any,
+    g2: Any,
+    d1: Any,
+    d2: Any,
+) -> Tuple[Any, Any, Any, Any, Any]:
+    """Slot pose and its rates per metre of leader travel, from the path frame at the slot.
+
+    The slot is p = P(σ) + d·N(σ) with σ the slot's path arc length; g1, g2 are dσ/dλ and
+    d²σ/dλ², d1, d2 are dd/dλ and d²d/dλ² (λ: the leader's arc length). Its velocity per unit
+    λ is A·T + B·N with A = g1·(1 − κd), B = d1; the heading is the direction of that
+    velocity (the path heading while the offset is constant). Returns (x, y, theta, speed per
+    unit λ, dtheta/dλ); multiplied by dλ/dt the last two are the slot's v and omega.
+    """
+    cos_t = ops.cos(theta_path)
+    sin_t = ops.sin(theta_path)
+    x = px - d * sin_t
+    y = py + d * cos_t
+    along = g1 * (1.0 - kappa * d)
+    lateral = d1
+    # Driving backwards (along < 0) keeps the heading along the path and makes v negative,
+    # rather than flipping the heading by π.
+    sign = ops.where(along < 0.0, -1.0, 1.0)
+    phi = ops.atan2(lateral * sign, ops.fabs(along))
+    dalong = g2 * (1.0 - kappa * d) - g1 * (dkappa * g1 * d + kappa * d1)
+    norm2 = along * along + lateral * lateral
+    safe = ops.where(norm2 > _DIRECTION_EPS, norm2, 1.0)
+    dphi = ops.where(norm2 > _DIRECTION_EPS, (along * d2 - lateral * dalong) / safe, 0.0)
+    speed = sign * ops.hypot(along, lateral)
+    turn = kappa * g1 + dphi
+    return x, y, theta_path + phi, speed, turn
+
+
+class TurnTable:
+    """A role's on-the-spot heading offset over time (its `spins`)."""
+
+    def __init__(self, turns: List[Tuple[float, float, float]]) -> None:
+        # A sentinel turn long before the plan starts makes "before the first turn" an
+        # ordinary "after a turn to 0" and keeps the search branch-free.
+        rows = [(-1e18, 1.0, 0.0, 0.0)]
+        previous = 0.0
+        for t0, t1, angle in turns:
+            rows.append((t0, t1 - t0, previous, angle - previous))
+            previous = angle
+        self.rows = np.array(rows, dtype=float)
+        self.rows.flags.writeable = False
+        self.columns = np.ascontiguousarray(self.rows.T)
+        self.columns.flags.writeable = False
+        self.knots = np.ascontiguousarray(self.rows[:, 0])
+        self.knots_list = self.knots.tolist()
+        self.rows_list = [tuple(r) for r in self.rows.tolist()]
+        self.empty = not turns
+
+    def offset_at(self, ops: Any, t: Any) -> Tuple[Any, Any]:
+        """Heading offset psi (rad) and its rate (rad/s) at time t."""
+        r = ops.rows(self, t)  # type: ignore[arg-type]
+        tau = ops.clip((t - r[0]) / r[1], 0.0, 1.0)
+        sigma, dsigma, _ = smooth_profile(tau)
+        return r[2] + r[3] * sigma, r[3] * dsigma / r[1]
