@@ -213,6 +213,108 @@ SYNTAX_ERROR = _register(
     _HEADER + "row R1,R2 0 1.2\nmove 2 0\n",
 )
 
+# ---------------------------------------------------------------------------- check: structure
+# The show's units and timelines (choreolang.timeline). C1xx: structure; later C-codes: rules.
+
+_SPLIT_HEADER = "robots R1 R2\ngroups\ng1 R1\ng2 R2\nstart\nrow R1,R2 0 1.2\n"
+
+FIRST_NOT_FORMATION = _register(
+    "C101",
+    "first-not-formation",
+    _E,
+    "The body does not begin with a formation line holding every robot.",
+    "The first instruction places every robot: a formation line listing all roles of the "
+    "`robots` line.",
+    "robots R1 R2\nmove 2 0\n",
+    "robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0\n",
+)
+UNKNOWN_GROUP = _register(
+    "C102",
+    "unknown-group",
+    _E,
+    "An instruction names a group that the `groups` block does not define.",
+    "Define every group between `groups` and `start`, or fix the name's spelling.",
+    _SPLIT_HEADER + "row R1 0 0\nrow R2 0 0\nnewVL\nmove 1 0 g3\n",
+    _SPLIT_HEADER + "row R1 0 0\nrow R2 0 0\nnewVL\nmove 1 0 g1\n",
+)
+GROUP_NOT_ACTIVE = _register(
+    "C103",
+    "group-not-active",
+    _E,
+    "An instruction names a group that is not a subformation at that point.",
+    "A group's instructions run on its own timeline, which exists only between the split "
+    "that forms it (its formation line, then `newVL`) and the merge that ends it.",
+    _SPLIT_HEADER + "move 1 0 g1\n",
+    _SPLIT_HEADER + "row R1 0 0\nrow R2 0 0\nnewVL\nmove 1 0 g1\n",
+)
+NO_GROUP_WHILE_SPLIT = _register(
+    "C104",
+    "no-group-while-split",
+    _E,
+    "An instruction without a group while the formation is split.",
+    "While split, every instruction names the subformation it moves.",
+    _SPLIT_HEADER + "row R1 0 0\nrow R2 0 0\nnewVL\nmove 1 0\n",
+    _SPLIT_HEADER + "row R1 0 0\nrow R2 0 0\nnewVL\nmove 1 0 g1\nmove 1 0 g2\n",
+)
+NOT_A_SUBFORMATION = _register(
+    "C105",
+    "not-a-subformation",
+    _E,
+    "A formation line whose robots are neither all robots, nor a group, nor a union of the "
+    "current subformations.",
+    "A formation line reshapes the whole formation (every robot), defines a group's "
+    "subformation (exactly its robots) or merges whole subformations.",
+    "robots R1 R2 R3\nrow R1,R2,R3 0 1.2\nrow R1,R2 0 1.2\n",
+    "robots R1 R2 R3\nrow R1,R2,R3 0 1.2\nrow R2,R1,R3 0 1.2\nmove 1 0\n",
+)
+STRAY_NEWVL = _register(
+    "C106",
+    "stray-newvl",
+    _E,
+    "`newVL` not directly after formation lines.",
+    "`newVL` gives the formations described by the formation lines just before it a fresh "
+    "leader; nothing but those lines may stand between them.",
+    "robots R1 R2\nrow R1,R2 0 1.2\nmove 1 0\nnewVL\n",
+    "robots R1 R2\nrow R1,R2 0 1.2\nnewVL\nmove 1 0\n",
+)
+MERGE_WITHOUT_NEWVL = _register(
+    "C107",
+    "merge-without-newvl",
+    _E,
+    "A merge that is not followed by `newVL`.",
+    "Merged subformations had leaders of their own; `newVL` places the one leader of the "
+    "merged formation.",
+    _SPLIT_HEADER + "row R1 0 0\nrow R2 0 0\nnewVL\nmove 1 0 g1\nmove 1 0 g2\n"
+    "row R1,R2 0 1.2\nmove 1 0\n",
+    _SPLIT_HEADER + "row R1 0 0\nrow R2 0 0\nnewVL\nmove 1 0 g1\nmove 1 0 g2\n"
+    "row R1,R2 0 1.2\nnewVL\nmove 1 0\n",
+)
+BAD_SPLIT = _register(
+    "C108",
+    "bad-split",
+    _E,
+    "A split whose subformations do not divide one formation: robots left over, or a robot "
+    "in two subformations at once.",
+    "The formation lines of a split hold one group each; together they hold exactly the "
+    "robots of the formation being split, each robot once.",
+    "robots R1 R2 R3\ngroups\ng1 R1\ng2 R2\nstart\nrow R1,R2,R3 0 1.2\nrow R1 0 0\n"
+    "row R2 0 0\nnewVL\n",
+    "robots R1 R2 R3\ngroups\ng1 R1\ng2 R2 R3\nstart\nrow R1,R2,R3 0 1.2\nrow R1 0 0\n"
+    "row R2,R3 0 1.2\nnewVL\n",
+)
+UNNAMED_MERGE = _register(
+    "C109",
+    "unnamed-merge",
+    _E,
+    "A merge of some subformations whose robots no group names.",
+    "After a partial merge, the merged subformation's instructions must name it: define a "
+    "group with exactly its robots.",
+    "robots R1 R2 R3\ngroups\ng1 R1\ng2 R2\ng3 R3\nstart\nrow R1,R2,R3 0 1.2\n"
+    "row R1 0 0\nrow R2 0 0\nrow R3 0 0\nnewVL\nrow R1,R2 0 1.2\nnewVL\n",
+    "robots R1 R2 R3\ngroups\ng1 R1\ng2 R2\ng3 R3\ng12 R1 R2\nstart\n"
+    "row R1,R2,R3 0 1.2\nrow R1 0 0\nrow R2 0 0\nrow R3 0 0\nnewVL\nrow R1,R2 0 1.2\nnewVL\n",
+)
+
 # ---------------------------------------------------------------------------- internal
 
 INTERNAL_ERROR = _register(

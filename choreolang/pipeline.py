@@ -55,10 +55,16 @@ def decode(name: str, data: bytes) -> tuple[SourceFile, Diagnostic | None]:
 
 def check_source(source: SourceFile) -> CheckResult:
     """Run every stage that applies; later stages run only on what earlier ones accepted."""
+    from choreolang import timeline
+    from choreolang.diagnostics import sort_key
     from choreolang.parser import parse
 
     parsed = parse(source)
-    return CheckResult(source, parsed.program, parsed.diagnostics)
+    if parsed.program is None:
+        return CheckResult(source, None, parsed.diagnostics)
+    _, structure = timeline.build(parsed.program)
+    diagnostics = tuple(sorted(structure, key=sort_key))
+    return CheckResult(source, parsed.program, diagnostics)
 
 
 def check_bytes(name: str, data: bytes) -> CheckResult:
