@@ -13,10 +13,12 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import Any
 
 from choreolang import codes
 from choreolang.ast import Formation, Instruction, NewVL, Program, Say, group_of
-from choreolang.diagnostics import Diagnostic, Label
+from choreolang.diagnostics import Code, Diagnostic, Label
+from choreolang.source import Span
 
 
 @dataclass(frozen=True)
@@ -100,8 +102,8 @@ class _Builder:
     def _unit_of_group(self, name: str) -> _Open | None:
         return next((u for u in self.active if u.group == name), None)
 
-    def _error(self, code: codes.Code, span: object, message: str, **kw: object) -> None:
-        self.diagnostics.append(code.at(span, message, **kw))  # type: ignore[arg-type]
+    def _error(self, code: Code, span: Span, message: str, **kw: Any) -> None:
+        self.diagnostics.append(code.at(span, message, **kw))
 
     # ------------------------------------------------------------------ the walk
 
@@ -166,8 +168,9 @@ class _Builder:
                 hint=f"name one of the current subformations ({groups}) at the end of the line",
             )
             return
-        assert instruction.group is not None
-        span = instruction.group.span
+        group = getattr(instruction, "group", None)
+        assert group is not None
+        span = group.span
         if name not in self.groups:
             known = ", ".join(f"`{g}`" for g in self.groups) or "none are defined"
             self._error(
