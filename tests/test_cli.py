@@ -186,3 +186,9 @@ def test_color_always_emits_ansi(capsys: pytest.CaptureFixture[str]) -> None:
     assert "\x1b[" in out
     _, out, _ = run(["check", "--color", "never", str(TYPO)], capsys)
     assert "\x1b[" not in out
+
+
+def test_empty_input_is_one_p002_at_the_start(capsys: pytest.CaptureFixture[str]) -> None:
+    for data in (b"", b"\n\n   \n"):
+        code, out, _ = run(["check", "--format", "short", "-"], capsys, stdin=data)
+        assert (code, out) == (1, "<stdin>:1:1: error[P002]: empty scenario\n")
