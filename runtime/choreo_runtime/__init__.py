@@ -1,5 +1,10 @@
 """choreo_runtime: the code every robot runs (Python 3.8-compatible, numpy only)."""
 
+from .control import CONTROLLERS as CONTROLLERS
+from .control import ThesisConfig as ThesisConfig
+from .control import TrackingGains as TrackingGains
+from .control import VelocityCommand as VelocityCommand
+from .geometry import RuntimeInputError as RuntimeInputError
 from .plan import PLAN_FORMAT as PLAN_FORMAT
 from .plan import PLAN_VERSION as PLAN_VERSION
 from .plan import SUPPORTED_VERSIONS as SUPPORTED_VERSIONS
@@ -14,3 +19,20 @@ from .plan import load_plan as load_plan
 from .plan import plan_digest as plan_digest
 from .plan import seal_plan as seal_plan
 from .plan import turn_duration_s as turn_duration_s
+from .robot import Mode as Mode
+from .robot import OperatorCommand as OperatorCommand
+from .robot import RobotRuntime as RobotRuntime
+from .robot import RobotState as RobotState
+from .robot import RuntimeConfig as RuntimeConfig
+from .robot import StepOutput as StepOutput
+from .robot import StepRecord as StepRecord
+from .safety import STOP_SENTENCE as STOP_SENTENCE
+from .safety import ObstacleReport as ObstacleReport
+from .safety import RuntimeEvent as RuntimeEvent
+from .safety import SafetyConfig as SafetyConfig
+from .safety import SafetyState as SafetyState
+from .sync import Echo as Echo
+from .sync import StartSync as StartSync
+from .sync import SyncConfig as SyncConfig
+from .sync import SyncMessage as SyncMessage
+from .sync import SyncPhase as SyncPhase

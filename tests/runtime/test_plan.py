@@ -32,7 +32,8 @@ from choreo_runtime import (
 )
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
-from plan_fixtures import (
+
+from tests.runtime.plan_fixtures import (
     SIM2D,
     arc,
     chained,

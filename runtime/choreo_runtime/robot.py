@@ -1,0 +1,662 @@
+"""`RobotRuntime`: one robot's whole behaviour — plan clock, follower, safety, sync, operator.
+
+The simulator steps many runtimes in one process at simulated time; the rospy nodes call the
+same methods from callbacks with rospy time. Neither the runtime nor anything it uses reads a
+clock, sleeps, or talks to a network: every input is a method call carrying its own time, and
+every output comes back from a call. A runtime is not thread-safe: an adapter whose callbacks
+run on several threads (rospy) must serialise its calls, e.g. with one lock around each.
+
+Call contract (all times in seconds on this robot's clock, e.g. rospy time; poses in the
+robot's world frame — `map` on a robot, the room in the simulator — as (x_m, y_m, theta_rad)):
+
+* ``on_pose(t, x, y, theta)`` — the robot's pose at t (a TF lookup map→base_link; t is the
+  transform's stamp). Call it at least once per control step; a non-finite pose counts as a
+  failed lookup, and a newest pose more than 0.5 s old at a step is a fault.
+* ``on_pose_failure(t, reason)`` — a lookup failed; three in a row are a fault.
+* ``on_cloud(t_arrival, stamp, points_xyz)`` — a LIDAR cloud, (N, 3) float32/float64 x, y, z
+  in base_link at `stamp`, received at `t_arrival`. Returns the `ObstacleReport` (stop flags,
+  flattened obstacle cloud) for /stop_front, /stop_rear and /obstacles. More than 0.3 s
+  between arrivals is a fault.
+* ``on_teammate_state(msg)`` — a teammate's `RobotState` broadcast (its `t_s` is its clock,
+  which the clock check keeps within 20 ms of ours).
+* ``on_sync_message(t, msg)`` — a `SyncMessage` received at t (our own may come back: fine).
+* ``on_operator(t, command)`` — "stop", "pause", "resume", "reset", or an `OperatorCommand`
+  whose `at_s` (optional) says when the operator issued it, so that a fleet-wide pause or
+  resume takes effect at the same plan instant on every robot.
+* ``step(t) -> StepOutput`` — one control step, at 10 Hz or faster, with t never decreasing.
+  Returns the velocity command for /nav/cmd_vel, the sync message and state broadcast to send
+  (when due), and the events to speak, beep or log. Send the command every step.
+
+Modes: ``waiting`` (network test and start sync) → ``running``; ``paused`` (operator pause;
+zero velocity, the plan clock stands still); ``stopped`` (operator stop, latched); ``error``
+(watchdog fault, latched); ``refused`` (the start was refused — the reason says why, e.g. a
+different plan digest or being off the start slot; latched). Only ``reset`` leaves the latched
+modes: before the start it begins the synchronisation afresh; after it, the robot comes back
+``paused`` and ``resume`` continues the plan. The plan clock stands still whenever the robot
+is not running, so a resumed robot continues from where it stopped rather than lunging after
+its slot (a whole formation paused and resumed together stays in step; a robot that had a
+fault alone is out of step with the others, and its operator should stop the formation).
+`pause` acts on a running robot and `resume` on a paused one; otherwise they are ignored with
+an `info` event. An obstacle stop is not a mode: the plan goes on, and the robot catches up
+with its slot (within its limits) once the way is clear, as in the thesis.
+
+Anchoring: without `plan_origin` the plan is anchored at the robot's own pose when the start
+is agreed (its start slot is where it stands, the thesis's way). With `plan_origin` (x, y, yaw
+of the plan frame in the shared world frame) the slots are placed in that frame, and a robot
+more than 0.3 m or 10° from its start slot refuses to start, saying how far off it is.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Dict, List, Optional, Sequence, Tuple, Union
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+from .control import (
+    STOP,
+    Follower,
+    Limits,
+    Reference,
+    ThesisConfig,
+    TrackingGains,
+    VelocityCommand,
+    make_controller,
+)
+from .geometry import (
+    Pose,
+    PoseHistory,
+    RuntimeInputError,
+    check_pose,
+    check_time,
+    compose,
+    inverse,
+    relative,
+    wrap_angle,
+)
+from .plan import Plan
+from .safety import (
+    Announcer,
+    ObstacleReport,
+    RuntimeEvent,
+    SafetyConfig,
+    SafetyMonitor,
+    SafetyState,
+    TeammateFootprint,
+    Watchdog,
+    gate,
+)
+from .sync import StartSync, SyncConfig, SyncMessage, SyncPhase
+
+
+class Mode:
+    """The robot's modes (see the module docstring)."""
+
+    WAITING = "waiting"
+    RUNNING = "running"
+    PAUSED = "paused"
+    STOPPED = "stopped"
+    ERROR = "error"
+    REFUSED = "refused"
+
+
+OPERATOR_COMMANDS = ("stop", "pause", "resume", "reset")
+
+
+@dataclass(frozen=True)
+class OperatorCommand:
+    """An operator's command; `at_s` is when it was issued (robot clock), default: on arrival."""
+
+    kind: str
+    at_s: Optional[float] = None
+
+
+@dataclass(frozen=True)
+class RobotState:
+    """The state a robot broadcasts at 10 Hz; teammates use `on_plan` for the masking rule."""
+
+    role: str
+    t_s: float
+    pose: Optional[Pose]
+    plan_time_s: Optional[float]
+    """None before the start is agreed; negative while counting down to it."""
+    on_plan: bool
+    """The robot's footprint is within `on_plan_tolerance_m` of its slot's, and it is running,
+    paused or standing on its start slot with the start agreed."""
+    safety: str
+    """`SafetyState.label`: clear, stop_front, stop_rear or stop_both."""
+    mode: str
+    reason: Optional[str] = None
+    """Why the robot is in error, stopped or refusing; None otherwise."""
+    plan_pose: Optional[Pose] = None
+    """`pose` expressed in the plan frame (comparable between robots whatever their world
+    frames); None before the plan is anchored."""
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """Everything about one control step, for the run log."""
+
+    t_s: float
+    plan_time_s: Optional[float]
+    mode: str
+    slot: Optional[Pose]
+    """The slot's pose in the world frame at the pose's time, None before anchoring."""
+    pose: Optional[Pose]
+    desired: VelocityCommand
+    """What the follower asked for, before the stop flags."""
+    command: VelocityCommand
+    """What was sent."""
+    safety: SafetyState
+    blocked: bool
+    """An obstacle held the robot back this step."""
+    events: Tuple[RuntimeEvent, ...]
+
+
+@dataclass(frozen=True)
+class StepOutput:
+    """What `step` hands back: publish `command` (every step), `sync_message` and `state` when
+    they are not None, and speak/beep/log `events`."""
+
+    t_s: float
+    command: VelocityCommand
+    sync_message: Optional[SyncMessage]
+    state: Optional[RobotState]
+    events: Tuple[RuntimeEvent, ...]
+    record: StepRecord
+
+
+@dataclass(frozen=True)
+class RuntimeConfig:
+    """Everything tunable about a robot's runtime (defaults follow the thesis and design §5)."""
+
+    control_period_s: float = 0.1
+    """The nominal step period; feed-forward looks half of it ahead."""
+    state_period_s: float = 0.1
+    """State broadcast period (10 Hz)."""
+    plan_origin_tolerance_m: float = 0.3
+    plan_origin_tolerance_rad: float = math.radians(10.0)
+    on_plan_tolerance_m: float = 0.3
+    """How far (position error plus half-diagonal × heading error) a robot's footprint may be
+    from its slot's and still report being on plan."""
+    keep_record: bool = True
+    """Keep every `StepRecord` in `RobotRuntime.run_record` (adapters may log and drop them)."""
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+    sync: SyncConfig = field(default_factory=SyncConfig)
+    tracking: TrackingGains = field(default_factory=TrackingGains)
+    thesis: ThesisConfig = field(default_factory=ThesisConfig)
+
+
+class PlanClock:
+    """Plan time as a function of the robot's clock: starts at the agreed instant, stands still
+    while the robot is not running. Kept as breakpoints so that past instants (a scan's stamp)
+    get the plan time they had."""
+
+    def __init__(self) -> None:
+        self.start_s: Optional[float] = None
+        self._breaks: List[Tuple[float, float, bool]] = []  # (robot time, plan time, running)
+
+    def start(self, start_s: float, running: bool = True) -> None:
+        """Plan time 0 at `start_s`."""
+        self.start_s = start_s
+        self._breaks = [(start_s, 0.0, running)]
+
+    @property
+    def running(self) -> bool:
+        """Whether plan time advances now."""
+        return bool(self._breaks) and self._breaks[-1][2]
+
+    def _clamp(self, t_s: float) -> float:
+        return max(t_s, self._breaks[-1][0])
+
+    def freeze(self, t_s: float) -> None:
+        """Stop the plan clock at `t_s` (not before its last change)."""
+        if self.running:
+            t_s = self._clamp(t_s)
+            self._breaks.append((t_s, self.time_at(t_s), False))
+
+    def run(self, t_s: float) -> None:
+        """Let the plan clock run again from `t_s`."""
+        if self._breaks and not self.running:
+            t_s = self._clamp(t_s)
+            self._breaks.append((t_s, self._breaks[-1][1], True))
+
+    def time_at(self, t_s: float) -> float:
+        """Plan time at robot time t_s (negative before the start: the countdown)."""
+        if not self._breaks:
+            raise ValueError("the plan clock has not started")
+        if t_s < self._breaks[0][0]:
+            return t_s - self._breaks[0][0]
+        for bt, bp, running in reversed(self._breaks):
+            if t_s >= bt:
+                return bp + (t_s - bt) if running else bp
+        return 0.0  # unreachable: the first break is the start
+
+
+def _parse_operator(t_s: float, command: Union[str, OperatorCommand]) -> OperatorCommand:
+    if isinstance(command, str):
+        command = OperatorCommand(command)
+    if not isinstance(command, OperatorCommand):
+        raise RuntimeInputError(
+            "operator command must be a string or OperatorCommand, got {}".format(
+                type(command).__name__
+            )
+        )
+    if command.kind not in OPERATOR_COMMANDS:
+        raise RuntimeInputError(
+            "unknown operator command {!r}: expected one of {}".format(
+                command.kind, ", ".join(OPERATOR_COMMANDS)
+            )
+        )
+    at = t_s if command.at_s is None else min(check_time("operator at_s", command.at_s), t_s)
+    return OperatorCommand(command.kind, at)
+
+
+class RobotRuntime:
+    """One robot executing its role of a plan (see the module docstring for the contract)."""
+
+    def __init__(
+        self,
+        plan: Plan,
+        role: str,
+        controller: str = "tracking",
+        plan_origin: Optional[Sequence[float]] = None,
+        config: Optional[RuntimeConfig] = None,
+    ) -> None:
+        if role not in plan.roles:
+            raise ValueError(
+                "role {!r} is not in the plan (roles: {})".format(role, ", ".join(plan.roles))
+            )
+        self.plan = plan
+        self.role = role
+        self.config = config or RuntimeConfig()
+        self.spec = plan.robots[role]
+        self.limits = Limits.of(self.spec)
+        self.follower: Follower = make_controller(
+            controller, self.limits, self.config.tracking, self.config.thesis
+        )
+        self.plan_origin: Optional[Pose] = (
+            None if plan_origin is None else check_pose("plan_origin", *plan_origin)
+        )
+        cfg = self.config.safety
+        self.safety = SafetyMonitor(
+            self.spec.length_m, self.spec.width_m, self.spec.a_max_m_s2, cfg, self.spec.v_max_m_s
+        )
+        self.watchdog = Watchdog(cfg.lidar_timeout_s, cfg.max_pose_failures, cfg.pose_timeout_s)
+        self.announcer = Announcer(cfg.beep_period_s)
+        self.history = PoseHistory()
+        self.clock = PlanClock()
+        self.sync = self._new_sync()
+        self.mode = Mode.WAITING
+        self._reason: Optional[str] = None
+        self.anchor: Optional[Pose] = None
+        """World pose of the plan frame, once known."""
+        self.run_record: List[StepRecord] = []
+        self.last_report: Optional[ObstacleReport] = None
+        self._teammates: Dict[str, RobotState] = {}
+        self._pending: List[RuntimeEvent] = []
+        self._last_command = STOP
+        self._last_step_s: Optional[float] = None
+        self._last_state_s: Optional[float] = None
+        self._events_done_to: Optional[float] = None
+        half_l, half_w = 0.5 * self.spec.length_m, 0.5 * self.spec.width_m
+        self._half_diagonal_m = math.hypot(half_l, half_w)
+
+    def _new_sync(self) -> StartSync:
+        return StartSync(self.role, self.plan.roles, self.plan.digest, self.config.sync)
+
+    # --- inputs ---------------------------------------------------------------------------
+
+    def on_pose(self, t: float, x: float, y: float, theta: float) -> None:
+        """The robot's pose at `t` in the world frame (a successful TF lookup)."""
+        t = check_time("pose time", t)
+        values = (x, y, theta)
+        try:
+            numbers = tuple(float(v) for v in values)
+        except (TypeError, ValueError):
+            raise RuntimeInputError(
+                "pose must be three numbers (x_m, y_m, theta_rad), got {!r}".format(values)
+            ) from None
+        if not all(math.isfinite(v) for v in numbers):
+            self.on_pose_failure(t, "non-finite pose {!r}".format(numbers))
+            return
+        self.history.add(t, (numbers[0], numbers[1], wrap_angle(numbers[2])))
+        self.watchdog.pose_ok()
+
+    def on_pose_failure(self, t: float, reason: str = "") -> None:
+        """A failed pose lookup at `t` (e.g. a tf2 exception's text)."""
+        t = check_time("pose failure time", t)
+        fault = self.watchdog.pose_failed(reason)
+        if fault is not None:
+            self._fault(t, fault)
+
+    def on_cloud(self, t_arrival: float, stamp: float, points_xyz: NDArray[Any]) -> ObstacleReport:
+        """A LIDAR cloud in base_link at `stamp`, received at `t_arrival`; the detection result."""
+        t_arrival = check_time("cloud arrival time", t_arrival)
+        stamp = check_time("cloud stamp", stamp)
+        self.watchdog.cloud_arrived(t_arrival)
+        # Without any pose yet the cloud stays robot-relative (nothing to shift it by).
+        pose_then = self.history.at(stamp)
+        pose_now = self.history.at(t_arrival)
+        report = self.safety.process_cloud(
+            t_arrival,
+            stamp,
+            points_xyz,
+            pose_then,
+            pose_now,
+            self._teammate_footprints(stamp, t_arrival),
+        )
+        self.last_report = report
+        return report
+
+    def on_teammate_state(self, msg: RobotState) -> None:
+        """A teammate's state broadcast (ours, looped back, and strangers' are ignored)."""
+        if not isinstance(msg, RobotState):
+            raise RuntimeInputError(
+                "teammate state must be a RobotState, got {}".format(type(msg).__name__)
+            )
+        if msg.role == self.role or msg.role not in self.plan.roles:
+            return
+        check_time("teammate state t_s", msg.t_s)
+        known = self._teammates.get(msg.role)
+        if known is None or msg.t_s >= known.t_s:
+            self._teammates[msg.role] = msg
+
+    def on_sync_message(self, t: float, msg: SyncMessage) -> None:
+        """A sync message received at `t`."""
+        self.sync.on_message(t, msg)
+
+    def on_operator(self, t: float, command: Union[str, OperatorCommand]) -> None:
+        """An operator command received at `t`: stop, pause, resume or reset."""
+        t = check_time("operator command time", t)
+        cmd = _parse_operator(t, command)
+        at = cmd.at_s if cmd.at_s is not None else t
+        kind = cmd.kind
+        if kind == "stop":
+            if self.mode in (Mode.ERROR, Mode.STOPPED):
+                return
+            self.clock.freeze(at)
+            if self.mode == Mode.WAITING:
+                self.sync.refuse("stopped by the operator")
+            self.mode = Mode.STOPPED
+            self._reason = "stopped by the operator"
+            self._info(t, "operator stop", "operator")
+        elif kind == "pause":
+            if self.mode != Mode.RUNNING:
+                self._info(t, "pause ignored: the robot is {}".format(self.mode), "operator")
+                return
+            self.clock.freeze(at)
+            self.mode = Mode.PAUSED
+            self._info(t, "paused", "operator")
+        elif kind == "resume":
+            if self.mode != Mode.PAUSED:
+                self._info(t, "resume ignored: the robot is {}".format(self.mode), "operator")
+                return
+            self.clock.run(at)
+            self.mode = Mode.RUNNING
+            self._info(t, "resumed", "operator")
+        else:
+            self._reset(t)
+
+    def _reset(self, t: float) -> None:
+        if self.mode not in (Mode.ERROR, Mode.STOPPED, Mode.REFUSED):
+            self._info(t, "reset ignored: the robot is {}".format(self.mode), "operator")
+            return
+        self.watchdog.reset(t)
+        self.safety.clear()
+        self.follower.reset()
+        self._reason = None
+        if self.clock.start_s is not None:
+            self.mode = Mode.PAUSED
+            self._info(t, "reset: paused, resume to continue the plan", "operator")
+        else:
+            self.sync = self._new_sync()
+            self.anchor = None
+            self.mode = Mode.WAITING
+            self._info(t, "reset: synchronising afresh", "operator")
+
+    def _fault(self, t: float, reason: str) -> None:
+        if self.mode == Mode.ERROR:
+            return
+        self.clock.freeze(t)
+        if self.mode == Mode.WAITING:
+            self.sync.refuse("error: {}".format(reason))
+        self.mode = Mode.ERROR
+        self._reason = reason
+        self._pending.append(RuntimeEvent(t, "error", reason, "watchdog"))
+
+    def _info(self, t: float, text: str, source: str) -> None:
+        self._pending.append(RuntimeEvent(t, "info", text, source))
+
+    # --- derived state --------------------------------------------------------------------
+
+    @property
+    def reason(self) -> Optional[str]:
+        """Why the robot is in error, stopped or refusing (None otherwise)."""
+        if self.mode == Mode.REFUSED:
+            return self.sync.refusal or self._reason
+        return self._reason
+
+    @property
+    def started(self) -> bool:
+        """Whether the plan clock has started."""
+        return self.clock.start_s is not None
+
+    def plan_time(self, t: float) -> Optional[float]:
+        """Plan time at robot time t; None before the start is agreed."""
+        if self.clock.start_s is not None:
+            return self.clock.time_at(t)
+        if self.sync.start_s is not None:
+            return t - self.sync.start_s
+        return None
+
+    def slot_world(self, plan_time_s: float, role: Optional[str] = None) -> Optional[Pose]:
+        """The slot of `role` (default: ours) at a plan time, in our world frame (clamped to
+        the plan's span); None before the plan is anchored."""
+        if self.anchor is None:
+            return None
+        pt = min(max(plan_time_s, 0.0), self.plan.duration)
+        return compose(self.anchor, self.plan.slot_pose(role or self.role, pt))
+
+    def _start_offset(self, pose: Pose) -> Tuple[float, float]:
+        """(distance_m, heading_rad) of `pose` from our start slot placed at `plan_origin`."""
+        assert self.plan_origin is not None
+        start = compose(self.plan_origin, self.spec.start_pose)
+        dx, dy, dth = relative(start, pose)
+        return math.hypot(dx, dy), abs(dth)
+
+    def _off_start(self, pose: Pose) -> Optional[str]:
+        distance, heading = self._start_offset(pose)
+        cfg = self.config
+        if distance > cfg.plan_origin_tolerance_m or heading > cfg.plan_origin_tolerance_rad:
+            return (
+                "{} is {:.2f} m and {:.0f}° from its start slot (limits {:.2f} m, {:.0f}°)".format(
+                    self.role,
+                    distance,
+                    math.degrees(heading),
+                    cfg.plan_origin_tolerance_m,
+                    math.degrees(cfg.plan_origin_tolerance_rad),
+                )
+            )
+        return None
+
+    def _on_plan(self, pose: Optional[Pose], slot: Optional[Pose]) -> bool:
+        if pose is None or slot is None:
+            return False
+        if self.mode not in (Mode.RUNNING, Mode.PAUSED, Mode.WAITING):
+            return False
+        dx, dy, dth = relative(slot, pose)
+        displacement = math.hypot(dx, dy) + self._half_diagonal_m * abs(dth)
+        return displacement <= self.config.on_plan_tolerance_m
+
+    def _teammate_footprints(self, stamp: float, t_arrival: float) -> List[TeammateFootprint]:
+        """Planned footprints at `stamp` of the teammates that report being on plan."""
+        if self.anchor is None:
+            return []
+        plan_time = self.plan_time(stamp)
+        if plan_time is None:
+            return []
+        cfg = self.config.safety
+        timeout = cfg.teammate_state_timeout_s
+        here = self.history.at(stamp)
+        # Teammates reported (in the plan frame) farther than this cannot reach the crop
+        # square: skip evaluating their slots (a large fleet has many of them). The 1 m covers
+        # the age of the report and the difference between two robots' anchors.
+        reach = cfg.crop_half_size_m * math.sqrt(2.0) + 1.0
+        here_plan = None if here is None else relative(self.anchor, here)
+        out = []
+        for role, state in self._teammates.items():
+            if not state.on_plan or state.t_s < t_arrival - timeout:
+                continue
+            spec = self.plan.robots[role]
+            if here_plan is not None and state.plan_pose is not None:
+                far = reach + 0.5 * math.hypot(spec.length_m, spec.width_m)
+                px, py = state.plan_pose[0] - here_plan[0], state.plan_pose[1] - here_plan[1]
+                if px * px + py * py > far * far:
+                    continue
+            pose = self.slot_world(plan_time, role)
+            if pose is not None:
+                out.append(TeammateFootprint(role, pose, spec.length_m, spec.width_m))
+        return out
+
+    # --- the control step -----------------------------------------------------------------
+
+    def step(self, t: float) -> StepOutput:
+        """One control step at `t` (see the module docstring)."""
+        t = check_time("step time", t)
+        if self._last_step_s is not None and t < self._last_step_s:
+            raise RuntimeInputError(
+                "step time went backwards: {!r} after {!r}".format(t, self._last_step_s)
+            )
+        self._last_step_s = t
+        latest = self.history.latest
+        fault = self.watchdog.check(t, None if latest is None else latest[0])
+        if fault is not None:
+            self._fault(t, fault)
+        pose_t, pose = latest if latest is not None else (t, None)
+
+        sync_message = self._synchronise(t, pose)
+
+        plan_time = self.plan_time(t)
+        slot: Optional[Pose] = None
+        if self.anchor is not None:
+            slot = self.slot_world(self.plan_time(pose_t) or 0.0)
+        desired = STOP
+        if self.mode == Mode.RUNNING and pose is not None and slot is not None:
+            desired = self._follow(t, pose, slot)
+
+        safety_state = SafetyState()
+        if pose is not None:
+            v_meas = self.history.speed(pose_t) or 0.0
+            last_v = self._last_command.v_m_s
+            safety_state = self.safety.assess(
+                pose, last_v if abs(last_v) >= abs(v_meas) else v_meas
+            )
+        command, blocked = gate(desired, safety_state)
+        if self.mode != Mode.RUNNING:
+            command, blocked = STOP, False
+        events = self._pending
+        self._pending = []
+        events.extend(self.announcer.update(t, blocked))
+        events.extend(self._plan_events(t))
+        self._last_command = command
+
+        state = None
+        due = (
+            self._last_state_s is None or t - self._last_state_s >= 0.9 * self.config.state_period_s
+        )
+        if due:
+            self._last_state_s = t
+            state = RobotState(
+                self.role,
+                t,
+                pose,
+                plan_time,
+                self._on_plan(pose, slot),
+                safety_state.label,
+                self.mode,
+                self.reason,
+                None if pose is None or self.anchor is None else relative(self.anchor, pose),
+            )
+        record = StepRecord(
+            t,
+            plan_time,
+            self.mode,
+            slot,
+            pose,
+            desired,
+            command,
+            safety_state,
+            blocked,
+            tuple(events),
+        )
+        if self.config.keep_record:
+            self.run_record.append(record)
+        return StepOutput(t, command, sync_message, state, tuple(events), record)
+
+    def _synchronise(self, t: float, pose: Optional[Pose]) -> Optional[SyncMessage]:
+        """Advance the start synchronisation; start the plan clock when the instant comes."""
+        sync = self.sync
+        hold: Optional[str] = None
+        if pose is None:
+            hold = "no pose yet"
+        elif self.watchdog.last_cloud_arrival_s is None:
+            hold = "no LIDAR cloud yet"
+        elif self.plan_origin is not None and sync.phase == SyncPhase.NETWORK_TEST:
+            off = self._off_start(pose)
+            if off is not None:
+                if sync.waiting_for:
+                    hold = off  # the operator may still move it before the others are heard
+                else:
+                    sync.refuse(off)
+        message = sync.poll(t, hold)
+        if self.mode == Mode.WAITING:
+            if sync.phase in (SyncPhase.AGREED, SyncPhase.STARTED) and self.anchor is None:
+                self.anchor = self._anchor_at(pose)
+            if sync.phase == SyncPhase.STARTED:
+                assert sync.start_s is not None
+                self.clock.start(sync.start_s)
+                self.mode = Mode.RUNNING
+                self._info(t, "started (start instant {:.3f})".format(sync.start_s), "sync")
+            elif sync.phase == SyncPhase.REFUSED:
+                self.mode = Mode.REFUSED
+                self._pending.append(
+                    RuntimeEvent(t, "error", sync.refusal or "start refused", "sync")
+                )
+        return message
+
+    def _anchor_at(self, pose: Optional[Pose]) -> Pose:
+        if self.plan_origin is not None:
+            return self.plan_origin
+        assert pose is not None  # a robot never proposes without a pose
+        return compose(pose, inverse(self.spec.start_pose))
+
+    def _follow(self, t: float, pose: Pose, slot: Pose) -> VelocityCommand:
+        """The follower's command towards `slot` (the slot at the pose's time)."""
+        pt_now = self.clock.time_at(t)
+        preview = pt_now + (0.5 * self.config.control_period_s if self.clock.running else 0.0)
+        preview = min(max(preview, 0.0), self.plan.duration)
+        v_r, w_r = self.plan.slot_twist(self.role, preview)
+        force = (0.0, 0.0)
+        if self.follower.name == "thesis":
+            force = self.safety.force(pose)
+        return self.follower.command(t, pose, Reference(slot, v_r, w_r), self._last_command, force)
+
+    def _plan_events(self, t: float) -> List[RuntimeEvent]:
+        """The plan's `say` events for our role whose time has come."""
+        if self.mode != Mode.RUNNING:
+            return []
+        now = self.clock.time_at(t)
+        since = self._events_done_to
+        if since is None:
+            since = -1.0  # events at plan time 0 are due at the start
+        if now <= since:
+            return []
+        self._events_done_to = now
+        out = []
+        for event in self.plan.events_between(since, now, self.role):
+            if event.kind == "say" and event.text:
+                out.append(RuntimeEvent(t, "say", event.text, "plan", event.line))
+        return out

@@ -1,0 +1,538 @@
+"""Safety: obstacle detection on the LIDAR cloud, the stop rule, the virtual force, the spoken
+warnings and the failure watchdog (thesis chapter 5, with its lag problem fixed).
+
+Obstacle detection (thesis §5.2), per cloud, all numpy over the whole cloud:
+
+1. Crop first — a 4 × 4 m square around base_link — together with the height band 0.10–1.5 m
+   (lower points are the floor, higher ones the ceiling), in one boolean mask; only the
+   surviving x, y are copied, as float32: the output cloud is flat (z = 0).
+2. Teammates: points inside a teammate's *planned* footprint at the scan's stamp, grown by
+   `teammate_margin_m` (the verifier's clearance margin), are dropped while that teammate
+   reports being on plan; otherwise a formation would stop for itself in every turn. A teammate
+   that is off plan, or silent, is an obstacle like any other.
+3. Lag: a cloud is about 0.3 s old when it arrives (thesis §7.2.2: a robot hit another because of
+   it). The points are kept in the frame of base_link at the scan's stamp together with the
+   robot's pose then, and shifted by the robot's own motion since the stamp whenever they are
+   used (nav2 collision_monitor's `base_shift_correction`).
+4. Stop zones: a lane as wide as the robot plus `side_margin_m` on each side, split at the
+   robot's centre into a front and a rear part. `stop_front` is raised when a point of the
+   front part is nearer to the front bumper than the stop distance, which grows with speed —
+   `stop_distance_m + v · reaction_time_s + v² / (2 · brake_decel)` — so a robot at cruise speed
+   still stops with the thesis's 0.55 m to spare; likewise `stop_rear`. A raised flag is only
+   lowered once the zone is clear at the model's top speed (plus `release_margin_m`): a robot
+   that stopped is behind its slot and will speed up to catch up, and with a release at the
+   standstill distance it would creep towards the obstacle in stop-and-go steps.
+   `stop_front` blocks forward motion only: reversing away stays possible (and vice versa).
+
+When a stop actually holds the robot back, the `Announcer` says "Obstacle is too close, I have
+to stop" and then beeps every 3 s until the way is clear. The `Watchdog` turns three
+consecutive pose (TF) lookup failures, or more than 0.3 s without a LIDAR cloud *arriving*,
+into a fault (thesis §5.1), and so does a newest pose older than 0.5 s (a lookup of "the
+latest" transform keeps succeeding after the localisation has died).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+from .control import VelocityCommand
+from .geometry import Pose, RuntimeInputError, footprint_distance, relative, transform_points
+
+STOP_SENTENCE = "Obstacle is too close, I have to stop"
+
+EVENT_KINDS = ("say", "beep", "clear", "error", "info")
+"""Kinds of `RuntimeEvent`: `say` (speak `text`), `beep` (play the warning beep), `clear` (an
+obstacle stop ended), `error` (the robot entered its error state), `info` (anything else worth
+a log line)."""
+
+
+@dataclass(frozen=True)
+class RuntimeEvent:
+    """Something the robot announces: what adapters speak, beep or log. `t_s` is the robot's
+    clock; `source` says who raised it ("safety", "plan", "watchdog", "sync", "operator")."""
+
+    t_s: float
+    kind: str
+    text: str = ""
+    source: str = ""
+    line: Optional[int] = None
+    """Source line of the scenario instruction, for events coming from the plan."""
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Parameters of obstacle detection and the watchdog (nav2-style names where they exist)."""
+
+    crop_half_size_m: float = 2.0
+    """Half the side of the square cut out around base_link (thesis: 4 × 4 m)."""
+    min_height_m: float = 0.10
+    max_height_m: float = 1.5
+    stop_distance_front_m: float = 0.55
+    """Stop distance at standstill, from the front bumper (thesis: 55 cm)."""
+    stop_distance_rear_m: float = 0.55
+    side_margin_m: float = 0.15
+    """How far beyond the robot's sides the stop lanes reach."""
+    reaction_time_s: float = 0.2
+    """Latency left after the lag correction: one scan interval plus one control period."""
+    brake_decel_m_s2: Optional[float] = None
+    """Deceleration assumed for the braking distance; None: the model's a_max."""
+    release_margin_m: float = 0.05
+    teammate_margin_m: float = 0.10
+    """Growth of a teammate's planned footprint before its points are ignored (verifier margin)."""
+    teammate_state_timeout_s: float = 0.5
+    """A teammate whose last state broadcast is older than this is not masked."""
+    force_radius_m: float = 1.5
+    """Obstacle points nearer than this to the footprint push the thesis follower away."""
+    lidar_timeout_s: float = 0.3
+    """Longest allowed gap between LIDAR clouds, by arrival time (thesis: 0.3 s)."""
+    max_pose_failures: int = 3
+    """Consecutive pose lookup failures that make a fault (thesis: three)."""
+    pose_timeout_s: float = 0.5
+    """Longest allowed age of the newest pose (by its stamp) at a control step: a TF lookup of
+    the latest transform succeeds even when localisation died long ago."""
+    beep_period_s: float = 3.0
+
+
+def stop_distance(
+    base_m: float, speed_m_s: float, reaction_time_s: float, decel_m_s2: float
+) -> float:
+    """Stop distance (m) at `speed_m_s` (≥ 0): base + reaction travel + braking distance."""
+    v = max(speed_m_s, 0.0)
+    return base_m + v * reaction_time_s + v * v / (2.0 * decel_m_s2)
+
+
+@dataclass(frozen=True)
+class TeammateFootprint:
+    """A teammate's planned footprint at a scan's stamp, in the robot's world frame."""
+
+    role: str
+    pose: Pose
+    length_m: float
+    width_m: float
+
+
+@dataclass(frozen=True)
+class ObstacleCloud:
+    """The obstacle points of one scan: flat x, y (float32, shape (M, 2)) in base_link at the
+    scan's stamp, with the robot's world pose at that stamp so they can be shifted later."""
+
+    stamp_s: float
+    arrival_s: float
+    pose_at_stamp: Optional[Pose]
+    """None when the robot had no pose yet: the points are then never shifted."""
+    points_xy: NDArray[Any] = field(repr=False)
+    n_input: int = 0
+    n_teammate_masked: int = 0
+
+
+@dataclass(frozen=True)
+class SafetyState:
+    """The stop flags and what they were decided on. Distances are from the bumper (m);
+    `inf` when the lane is empty; the limits are the stop distances at the current speed."""
+
+    stop_front: bool = False
+    stop_rear: bool = False
+    nearest_front_m: float = math.inf
+    nearest_rear_m: float = math.inf
+    front_limit_m: float = 0.0
+    rear_limit_m: float = 0.0
+
+    @property
+    def label(self) -> str:
+        """ "clear", "stop_front", "stop_rear" or "stop_both" (for the state broadcast)."""
+        if self.stop_front and self.stop_rear:
+            return "stop_both"
+        if self.stop_front:
+            return "stop_front"
+        if self.stop_rear:
+            return "stop_rear"
+        return "clear"
+
+
+@dataclass(frozen=True)
+class ObstacleReport:
+    """Result of processing one cloud: the flags and the flattened obstacle cloud shifted to
+    the robot's pose at arrival (what the ROS node publishes on /stop_front, /stop_rear and
+    /obstacles)."""
+
+    stamp_s: float
+    arrival_s: float
+    safety: SafetyState
+    points_xy: NDArray[Any] = field(repr=False)
+    n_input: int = 0
+    n_teammate_masked: int = 0
+
+    @property
+    def stop_front(self) -> bool:
+        return self.safety.stop_front
+
+    @property
+    def stop_rear(self) -> bool:
+        return self.safety.stop_rear
+
+    def obstacles_xyz(self) -> NDArray[Any]:
+        """The obstacle cloud as (M, 3) float32 with z = 0 (the thesis's /obstacles)."""
+        out = np.zeros((len(self.points_xy), 3), dtype=np.float32)
+        out[:, :2] = self.points_xy
+        return out
+
+
+def _check_cloud(points_xyz: NDArray[Any]) -> NDArray[Any]:
+    points = np.asarray(points_xyz)
+    if points.ndim != 2 or points.shape[1] < 3:
+        raise RuntimeInputError(
+            "points_xyz must have shape (N, 3) (x, y, z in base_link), got {}".format(points.shape)
+        )
+    if points.dtype.kind != "f":
+        if points.dtype.kind not in "iu":
+            raise RuntimeInputError(
+                "points_xyz must hold numbers, got dtype {}".format(points.dtype)
+            )
+        points = points.astype(np.float32)
+    return points
+
+
+def crop_cloud(points_xyz: NDArray[Any], config: SafetyConfig) -> NDArray[Any]:
+    """The x, y (float32, (M, 2)) of the points inside the crop square and the height band.
+
+    NaN points (no return) fail every comparison and drop out on the way.
+    """
+    points = _check_cloud(points_xyz)
+    h = config.crop_half_size_m
+    x = points[:, 0]
+    y = points[:, 1]
+    z = points[:, 2]
+    # The cheapest test first, and in-place ANDs: no float temporaries over the whole cloud.
+    keep = x <= h
+    keep &= x >= -h
+    keep &= y <= h
+    keep &= y >= -h
+    keep &= z >= config.min_height_m
+    keep &= z <= config.max_height_m
+    out = np.empty((int(np.count_nonzero(keep)), 2), dtype=np.float32)
+    out[:, 0] = x[keep]
+    out[:, 1] = y[keep]
+    return out
+
+
+def mask_teammates(
+    points_xy: NDArray[Any],
+    pose_at_stamp: Pose,
+    teammates: Sequence[TeammateFootprint],
+    margin_m: float,
+    crop_half_size_m: float,
+) -> NDArray[Any]:
+    """`points_xy` (base_link at the stamp) without those inside any teammate's footprint
+    grown by `margin_m`."""
+    if not teammates or len(points_xy) == 0:
+        return points_xy
+    keep: Optional[NDArray[np.bool_]] = None
+    x = points_xy[:, 0]
+    y = points_xy[:, 1]
+    reach = crop_half_size_m * math.sqrt(2.0)
+    for mate in teammates:
+        tx, ty, tth = relative(pose_at_stamp, mate.pose)
+        half_l = 0.5 * mate.length_m + margin_m
+        half_w = 0.5 * mate.width_m + margin_m
+        if math.hypot(tx, ty) > reach + math.hypot(half_l, half_w):
+            continue  # entirely outside the crop square
+        c, s = np.float32(math.cos(tth)), np.float32(math.sin(tth))
+        dx = x - np.float32(tx)
+        dy = y - np.float32(ty)
+        inside = np.abs(c * dx + s * dy) <= half_l
+        inside &= np.abs(c * dy - s * dx) <= half_w
+        if keep is None:
+            keep = ~inside
+        else:
+            keep &= ~inside
+    if keep is None:
+        return points_xy
+    kept: NDArray[Any] = points_xy[keep]
+    return kept
+
+
+def lane_distances(
+    points_xy: NDArray[Any], length_m: float, width_m: float, side_margin_m: float
+) -> Tuple[float, float]:
+    """(front_m, rear_m): distance from the front (rear) bumper of the nearest point in the
+    front (rear) half of the stop lane; 0 for a point inside the footprint, inf if none."""
+    if len(points_xy) == 0:
+        return math.inf, math.inf
+    x = points_xy[:, 0]
+    y = points_xy[:, 1]
+    in_lane = np.abs(y) <= 0.5 * width_m + side_margin_m
+    xl = x[in_lane]
+    half = 0.5 * length_m
+    front = xl[xl >= 0.0]
+    rear = xl[xl < 0.0]
+    front_m = max(float(front.min()) - half, 0.0) if len(front) else math.inf
+    rear_m = max(-float(rear.max()) - half, 0.0) if len(rear) else math.inf
+    return front_m, rear_m
+
+
+def virtual_force(
+    points_xy: NDArray[Any], length_m: float, width_m: float, radius_m: float
+) -> Tuple[float, float]:
+    """The virtual repulsive force of the obstacle points (base_link), for equation 4.4b.
+
+    Every point nearer than `radius_m` to the footprint pushes the robot away from it, with
+    weight w = 1 − distance / radius_m. The thesis sums the pushes; a plain sum would make the
+    force depend on the LIDAR's resolution, so the direction is the w²-weighted sum of the unit
+    pushes and the strength |F| is the largest w (1 at contact, 0 beyond the radius).
+    """
+    if len(points_xy) == 0:
+        return 0.0, 0.0
+    x = points_xy[:, 0].astype(np.float64)
+    y = points_xy[:, 1].astype(np.float64)
+    w = 1.0 - footprint_distance(length_m, width_m, x, y) / radius_m
+    near = w > 0.0
+    if not near.any():
+        return 0.0, 0.0
+    x, y, w = x[near], y[near], w[near]
+    r = np.hypot(x, y)
+    r[r < 1e-9] = 1e-9
+    w2 = w * w
+    sx = -float(np.sum(w2 * x / r))
+    sy = -float(np.sum(w2 * y / r))
+    norm = math.hypot(sx, sy)
+    if norm < 1e-12:
+        return 0.0, 0.0
+    strength = float(w.max())
+    return strength * sx / norm, strength * sy / norm
+
+
+class SafetyMonitor:
+    """Obstacle detection with lag correction, teammate masking and latched stop flags.
+
+    `process_cloud` handles a new cloud (the expensive part, once per scan); `assess` re-uses
+    the last cloud at any later pose (cheap: a rigid shift of the few points that survived the
+    crop), which `RobotRuntime.step` does every control period.
+    """
+
+    def __init__(
+        self,
+        length_m: float,
+        width_m: float,
+        brake_decel_m_s2: float,
+        config: Optional[SafetyConfig] = None,
+        v_max_m_s: float = 1.0,
+    ) -> None:
+        self.config = config or SafetyConfig()
+        self.length_m = length_m
+        self.width_m = width_m
+        self.v_max_m_s = v_max_m_s
+        decel = self.config.brake_decel_m_s2
+        self.brake_decel_m_s2 = float(decel if decel is not None else brake_decel_m_s2)
+        if self.brake_decel_m_s2 <= 0.0:
+            raise ValueError("brake deceleration must be positive")
+        self.cloud: Optional[ObstacleCloud] = None
+        self.state = SafetyState()
+        # Speed (signed) the flags were last decided on; process_cloud re-uses it.
+        self._speed_m_s = 0.0
+
+    def limit_front(self, speed_m_s: float) -> float:
+        """Front stop distance (m) at forward speed `speed_m_s`."""
+        c = self.config
+        return stop_distance(
+            c.stop_distance_front_m, speed_m_s, c.reaction_time_s, self.brake_decel_m_s2
+        )
+
+    def limit_rear(self, speed_m_s: float) -> float:
+        """Rear stop distance (m) at backward speed `speed_m_s` (≥ 0)."""
+        c = self.config
+        return stop_distance(
+            c.stop_distance_rear_m, speed_m_s, c.reaction_time_s, self.brake_decel_m_s2
+        )
+
+    def process_cloud(
+        self,
+        arrival_s: float,
+        stamp_s: float,
+        points_xyz: NDArray[Any],
+        pose_at_stamp: Optional[Pose],
+        pose_now: Optional[Pose],
+        teammates: Sequence[TeammateFootprint] = (),
+    ) -> ObstacleReport:
+        """Detect obstacles in a new cloud (base_link at `stamp_s`) and update the flags.
+
+        `pose_at_stamp` and `pose_now` are the robot's world poses at the stamp and now; both
+        None when it has no pose yet (then nothing is shifted and no teammate is masked).
+        """
+        cfg = self.config
+        cropped = crop_cloud(points_xyz, cfg)
+        n_input = int(np.shape(points_xyz)[0])
+        kept = cropped
+        if pose_at_stamp is not None:
+            kept = mask_teammates(
+                cropped, pose_at_stamp, teammates, cfg.teammate_margin_m, cfg.crop_half_size_m
+            )
+        else:
+            pose_now = None
+        self.cloud = ObstacleCloud(
+            stamp_s, arrival_s, pose_at_stamp, kept, n_input, len(cropped) - len(kept)
+        )
+        points_now = self.points_at(pose_now)
+        state = self._decide(points_now, self._speed_m_s)
+        return ObstacleReport(
+            stamp_s, arrival_s, state, points_now, n_input, len(cropped) - len(kept)
+        )
+
+    def points_at(self, pose_now: Optional[Pose]) -> NDArray[Any]:
+        """The last cloud's obstacle points in base_link at `pose_now` (float32, (M, 2))."""
+        cloud = self.cloud
+        if cloud is None:
+            return np.empty((0, 2), dtype=np.float32)
+        if cloud.pose_at_stamp is None or pose_now is None:
+            return cloud.points_xy
+        shift = relative(pose_now, cloud.pose_at_stamp)
+        if shift == (0.0, 0.0, 0.0):
+            return cloud.points_xy
+        return transform_points(shift, cloud.points_xy)
+
+    def assess(self, pose_now: Optional[Pose], v_now_m_s: float) -> SafetyState:
+        """Update and return the stop flags for a robot at `pose_now` moving at `v_now_m_s`
+        (signed, m/s: the larger in magnitude of commanded and measured speed)."""
+        self._speed_m_s = v_now_m_s
+        return self._decide(self.points_at(pose_now), v_now_m_s)
+
+    def _decide(self, points_now: NDArray[Any], v_m_s: float) -> SafetyState:
+        cfg = self.config
+        front_m, rear_m = lane_distances(points_now, self.length_m, self.width_m, cfg.side_margin_m)
+        front_limit = self.limit_front(max(v_m_s, 0.0))
+        rear_limit = self.limit_rear(max(-v_m_s, 0.0))
+        release_front = self.limit_front(self.v_max_m_s) + cfg.release_margin_m
+        release_rear = self.limit_rear(self.v_max_m_s) + cfg.release_margin_m
+        stop_front = self._latch(self.state.stop_front, front_m, front_limit, release_front)
+        stop_rear = self._latch(self.state.stop_rear, rear_m, rear_limit, release_rear)
+        self.state = SafetyState(stop_front, stop_rear, front_m, rear_m, front_limit, rear_limit)
+        return self.state
+
+    @staticmethod
+    def _latch(raised: bool, distance_m: float, raise_below_m: float, release_at_m: float) -> bool:
+        if distance_m < raise_below_m:
+            return True
+        if raised:
+            return distance_m < release_at_m
+        return False
+
+    def force(self, pose_now: Pose) -> Tuple[float, float]:
+        """The virtual force of the last cloud's obstacles at `pose_now` (base_link)."""
+        return virtual_force(
+            self.points_at(pose_now), self.length_m, self.width_m, self.config.force_radius_m
+        )
+
+    def clear(self) -> None:
+        """Forget the last cloud and the flags (after an operator reset)."""
+        self.cloud = None
+        self.state = SafetyState()
+
+
+def gate(command: VelocityCommand, state: SafetyState) -> Tuple[VelocityCommand, bool]:
+    """(command allowed by the stop flags, whether it was held back).
+
+    `stop_front` stops a forward command (the robot stands, it does not spin in front of a
+    person); a reversing command passes. `stop_rear` is the mirror image.
+    """
+    if state.stop_front and command.v_m_s > 0.0:
+        return VelocityCommand(0.0, 0.0), True
+    if state.stop_rear and command.v_m_s < 0.0:
+        return VelocityCommand(0.0, 0.0), True
+    return command, False
+
+
+class Announcer:
+    """Says the stop sentence when an obstacle stop begins, then beeps every `period_s` until
+    the way is clear (thesis §5.2)."""
+
+    def __init__(self, period_s: float = 3.0, sentence: str = STOP_SENTENCE) -> None:
+        self.period_s = period_s
+        self.sentence = sentence
+        self.blocked_since_s: Optional[float] = None
+        self._next_beep_s = math.inf
+
+    def update(self, t_s: float, blocked: bool) -> List[RuntimeEvent]:
+        """The announcements due at t_s, given whether the robot is held back by an obstacle."""
+        if not blocked:
+            if self.blocked_since_s is None:
+                return []
+            held = t_s - self.blocked_since_s
+            self.blocked_since_s = None
+            self._next_beep_s = math.inf
+            return [
+                RuntimeEvent(t_s, "clear", "way is clear after {:.1f} s".format(held), "safety")
+            ]
+        if self.blocked_since_s is None:
+            self.blocked_since_s = t_s
+            self._next_beep_s = t_s + self.period_s
+            return [RuntimeEvent(t_s, "say", self.sentence, "safety")]
+        if t_s + 1e-9 >= self._next_beep_s:
+            # One beep even if steps were missed; the next one stays on the 3 s grid.
+            while self._next_beep_s <= t_s + 1e-9:
+                self._next_beep_s += self.period_s
+            return [RuntimeEvent(t_s, "beep", "", "safety")]
+        return []
+
+
+class Watchdog:
+    """Failure detection (thesis §5.1): a fault after `max_pose_failures` consecutive pose
+    lookup failures, or when no cloud has arrived for more than `lidar_timeout_s` (armed by
+    the first cloud). Faults are reported once; the robot latches them."""
+
+    def __init__(
+        self, lidar_timeout_s: float = 0.3, max_pose_failures: int = 3, pose_timeout_s: float = 0.5
+    ) -> None:
+        self.lidar_timeout_s = lidar_timeout_s
+        self.max_pose_failures = max_pose_failures
+        self.pose_timeout_s = pose_timeout_s
+        self.pose_failures = 0
+        self.last_pose_failure = ""
+        self.last_cloud_arrival_s: Optional[float] = None
+
+    def pose_ok(self) -> None:
+        """A pose lookup succeeded: the failure count starts again."""
+        self.pose_failures = 0
+
+    def pose_failed(self, reason: str) -> Optional[str]:
+        """Count a failed lookup; the fault text once the count reaches the limit."""
+        self.pose_failures += 1
+        self.last_pose_failure = reason
+        if self.pose_failures >= self.max_pose_failures:
+            return "pose lookup failed {} times in a row (last: {})".format(
+                self.pose_failures, reason or "no reason given"
+            )
+        return None
+
+    def cloud_arrived(self, arrival_s: float) -> None:
+        """A cloud arrived at `arrival_s` (robot clock)."""
+        if self.last_cloud_arrival_s is None or arrival_s > self.last_cloud_arrival_s:
+            self.last_cloud_arrival_s = arrival_s
+
+    def check(self, t_s: float, newest_pose_s: Optional[float] = None) -> Optional[str]:
+        """The fault text if the last cloud arrived more than the LIDAR timeout before t_s, or
+        the newest pose (stamped `newest_pose_s`) is older than the pose timeout."""
+        last = self.last_cloud_arrival_s
+        # 1e-9: 10.3 - 10.0 is 0.30000000000000071 in floating point, which is not "more".
+        if last is not None and t_s - last > self.lidar_timeout_s + 1e-9:
+            return "no LIDAR cloud for {:.2f} s (limit {:.2f} s)".format(
+                t_s - last, self.lidar_timeout_s
+            )
+        if newest_pose_s is not None and t_s - newest_pose_s > self.pose_timeout_s + 1e-9:
+            return "no new pose for {:.2f} s (limit {:.2f} s)".format(
+                t_s - newest_pose_s, self.pose_timeout_s
+            )
+        return None
+
+    def reset(self, t_s: float) -> None:
+        """Start afresh at t_s (operator reset): no failures counted, and if a cloud had ever
+        arrived the LIDAR timer restarts now — a LIDAR that is still silent faults again
+        0.3 s later instead of being forgotten."""
+        self.pose_failures = 0
+        if self.last_cloud_arrival_s is not None:
+            self.last_cloud_arrival_s = max(self.last_cloud_arrival_s, t_s)

@@ -1,0 +1,233 @@
+"""Obstacle detection, the stop rule, the lag correction, the announcements and the watchdog."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from choreo_runtime.control import VelocityCommand
+from choreo_runtime.geometry import RuntimeInputError
+from choreo_runtime.safety import (
+    STOP_SENTENCE,
+    Announcer,
+    SafetyConfig,
+    SafetyMonitor,
+    TeammateFootprint,
+    Watchdog,
+    crop_cloud,
+    gate,
+    mask_teammates,
+    stop_distance,
+    virtual_force,
+)
+
+LENGTH, WIDTH = 1.2, 0.6  # sim2d
+HALF = LENGTH / 2
+
+
+def monitor(**config) -> SafetyMonitor:
+    return SafetyMonitor(LENGTH, WIDTH, brake_decel_m_s2=1.0, config=SafetyConfig(**config))
+
+
+def cloud(*points_xyz) -> np.ndarray:
+    return np.array(points_xyz, dtype=np.float32).reshape(-1, 3)
+
+
+# --- crop, band, flattening -----------------------------------------------------------------
+
+
+def test_crop_keeps_the_4_by_4_m_square_and_the_height_band_only():
+    pts = cloud(
+        (1.0, 0.5, 0.5),  # kept
+        (-1.9, 1.9, 1.4),  # kept: inside the square, under 1.5 m
+        (2.1, 0.0, 0.5),  # outside the square
+        (0.0, -2.5, 0.5),  # outside the square
+        (1.0, 0.0, 0.05),  # floor
+        (1.0, 0.0, 1.6),  # ceiling
+        (np.nan, np.nan, np.nan),  # no return
+    )
+    out = crop_cloud(pts, SafetyConfig())
+    assert out.dtype == np.float32
+    assert out.shape == (2, 2)
+    np.testing.assert_allclose(out, [[1.0, 0.5], [-1.9, 1.9]], atol=1e-6)
+
+
+def test_report_offers_the_flattened_cloud_with_z_zero():
+    report = monitor().process_cloud(0.0, 0.0, cloud((1.0, 0.5, 0.7)), None, None)
+    xyz = report.obstacles_xyz()
+    assert xyz.dtype == np.float32
+    np.testing.assert_allclose(xyz, [[1.0, 0.5, 0.0]], atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "bad,needle",
+    [
+        (np.zeros((4, 2)), "shape (N, 3)"),
+        (np.zeros(3), "shape (N, 3)"),
+        (np.array([["a", "b", "c"]]), "numbers"),
+    ],
+)
+def test_a_malformed_cloud_is_refused_with_a_clear_message(bad, needle):
+    with pytest.raises(RuntimeInputError, match=r"points_xyz must .*" + needle.split()[0]):
+        monitor().process_cloud(0.0, 0.0, bad, None, None)
+
+
+# --- the stop rule --------------------------------------------------------------------------
+
+
+def test_a_point_half_a_metre_ahead_stops_forward_motion_but_allows_reversing():
+    m = monitor()
+    m.process_cloud(0.0, 0.0, cloud((HALF + 0.50, 0.1, 0.5)), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    state = m.assess((0.0, 0.0, 0.0), 0.0)
+    assert state.stop_front and not state.stop_rear
+    assert state.nearest_front_m == pytest.approx(0.50, abs=1e-6)
+    forward, blocked = gate(VelocityCommand(0.7, 0.3), state)
+    assert forward == VelocityCommand(0.0, 0.0) and blocked
+    reverse, blocked = gate(VelocityCommand(-0.3, 0.2), state)
+    assert reverse == VelocityCommand(-0.3, 0.2) and not blocked
+
+
+def test_a_point_behind_stops_reversing_but_allows_driving_on():
+    m = monitor()
+    m.process_cloud(0.0, 0.0, cloud((-HALF - 0.3, 0.0, 0.5)), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    state = m.assess((0.0, 0.0, 0.0), 0.0)
+    assert state.stop_rear and not state.stop_front
+    assert gate(VelocityCommand(-0.2, 0.0), state) == (VelocityCommand(0.0, 0.0), True)
+    assert gate(VelocityCommand(0.5, 0.1), state) == (VelocityCommand(0.5, 0.1), False)
+
+
+def test_points_beside_the_lane_or_beyond_the_stop_distance_do_not_stop():
+    m = monitor()
+    pts = cloud(
+        (HALF + 0.60, 0.0, 0.5), (0.0, WIDTH / 2 + 0.2, 0.5), (HALF + 0.3, -WIDTH / 2 - 0.2, 0.5)
+    )
+    m.process_cloud(0.0, 0.0, pts, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    state = m.assess((0.0, 0.0, 0.0), 0.0)
+    assert not state.stop_front and not state.stop_rear
+
+
+def test_the_stop_distance_grows_with_speed():
+    # 0.55 m + 0.7 m/s · 0.2 s + 0.7² / (2 · 1 m/s²) = 0.935 m
+    assert stop_distance(0.55, 0.7, 0.2, 1.0) == pytest.approx(0.935)
+    m = monitor()
+    m.process_cloud(0.0, 0.0, cloud((HALF + 0.8, 0.0, 0.5)), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    assert not m.assess((0.0, 0.0, 0.0), 0.0).stop_front  # at rest 0.8 m is far enough
+    assert m.assess((0.0, 0.0, 0.0), 0.7).stop_front  # at cruise speed it is not
+
+
+def test_a_raised_flag_is_lowered_only_when_the_way_is_clear_at_top_speed():
+    m = monitor()  # v_max 1 m/s: the release distance is 0.55 + 0.2 + 0.5 + 0.05 = 1.30 m
+    origin = (0.0, 0.0, 0.0)
+    m.process_cloud(0.0, 0.0, cloud((HALF + 0.5, 0.0, 0.5)), origin, origin)
+    assert m.assess(origin, 0.0).stop_front
+    # The obstacle backs off to 1.2 m: far beyond the standstill distance, but a robot that
+    # would now speed up to catch its slot could not stop in time -> still stopped.
+    m.process_cloud(0.1, 0.1, cloud((HALF + 1.2, 0.0, 0.5)), origin, origin)
+    assert m.assess(origin, 0.0).stop_front
+    m.process_cloud(0.2, 0.2, cloud((HALF + 1.31, 0.0, 0.5)), origin, origin)
+    assert not m.assess(origin, 0.0).stop_front
+    # Unlatched, 1.2 m at standstill does not raise the flag.
+    m.process_cloud(0.3, 0.3, cloud((HALF + 1.2, 0.0, 0.5)), origin, origin)
+    assert not m.assess(origin, 0.0).stop_front
+
+
+def test_the_cloud_is_shifted_by_the_robots_motion_since_the_stamp():
+    # A monitor alone: pose at the stamp and now are given; RobotRuntime gets them from its
+    # pose history (tested in test_robot).
+    m = monitor()
+    then, now = (1.0, 2.0, math.pi / 2), (1.0, 2.21, math.pi / 2)
+    report = m.process_cloud(10.0, 9.7, cloud((2.0, 0.0, 0.5)), then, now)
+    np.testing.assert_allclose(report.points_xy, [[1.79, 0.0]], atol=1e-6)
+
+
+# --- teammates ------------------------------------------------------------------------------
+
+
+def test_points_inside_a_teammates_grown_footprint_are_masked():
+    mate = TeammateFootprint("R2", (0.0, 1.0, 0.0), LENGTH, WIDTH)
+    pts = np.array(
+        [
+            [0.5, 1.0],  # inside the footprint
+            [0.0, 0.65],  # 0.05 m outside its side: inside the 0.10 m margin
+            [0.0, 0.55],  # 0.15 m outside: an obstacle
+            [HALF + 0.3, 0.0],  # nowhere near
+        ],
+        dtype=np.float32,
+    )
+    kept = mask_teammates(pts, (0.0, 0.0, 0.0), [mate], margin_m=0.10, crop_half_size_m=2.0)
+    np.testing.assert_allclose(kept, [[0.0, 0.55], [HALF + 0.3, 0.0]], atol=1e-6)
+
+
+def test_teammate_footprint_is_placed_in_the_frame_of_the_scan():
+    # The robot was at (5, 5) facing +y when the scan was taken; the teammate stood 1 m to its
+    # right in the world, i.e. at (6, 5): in base_link that is (0, -1).
+    mate = TeammateFootprint("R2", (6.0, 5.0, math.pi / 2), LENGTH, WIDTH)
+    pts = np.array([[0.0, -1.0], [0.0, 1.0]], dtype=np.float32)
+    kept = mask_teammates(pts, (5.0, 5.0, math.pi / 2), [mate], 0.1, 2.0)
+    np.testing.assert_allclose(kept, [[0.0, 1.0]], atol=1e-6)
+
+
+# --- virtual force --------------------------------------------------------------------------
+
+
+def test_virtual_force_pushes_away_from_near_obstacles_only():
+    ahead_left = np.array([[HALF + 0.3, 0.4]], dtype=np.float32)
+    fx, fy = virtual_force(ahead_left, LENGTH, WIDTH, radius_m=1.5)
+    assert fx < 0 and fy < 0
+    # Strength: 1 - distance / radius with the distance from the footprint (0.3, 0.1).
+    assert math.hypot(fx, fy) == pytest.approx(1 - math.hypot(0.3, 0.1) / 1.5, abs=1e-6)
+    far = np.array([[HALF + 2.0, 0.0]], dtype=np.float32)
+    assert virtual_force(far, LENGTH, WIDTH, 1.5) == (0.0, 0.0)
+    assert virtual_force(np.empty((0, 2), np.float32), LENGTH, WIDTH, 1.5) == (0.0, 0.0)
+
+
+# --- announcements --------------------------------------------------------------------------
+
+
+def test_say_once_then_beep_every_three_seconds_until_clear():
+    a = Announcer()
+    heard = []
+    for k in range(0, 101):  # 10 Hz for 10 s, blocked from 1.0 s to 8.0 s
+        t = round(0.1 * k, 9)
+        blocked = 1.0 <= t < 8.0
+        heard += [(e.t_s, e.kind, e.text) for e in a.update(t, blocked)]
+    assert heard[0] == (1.0, "say", STOP_SENTENCE)
+    assert [(t, k) for t, k, _ in heard[1:3]] == [
+        (pytest.approx(4.0), "beep"),
+        (pytest.approx(7.0), "beep"),
+    ]
+    assert heard[3][1] == "clear" and heard[3][0] == pytest.approx(8.0)
+    assert len(heard) == 4
+    # The next stop speaks again.
+    assert [e.kind for e in a.update(9.0, True)] == ["say"]
+
+
+# --- watchdog -------------------------------------------------------------------------------
+
+
+def test_lidar_silence_longer_than_0_3_s_is_a_fault():
+    w = Watchdog()
+    assert w.check(5.0) is None  # not armed before the first cloud
+    w.cloud_arrived(10.0)
+    assert w.check(10.3) is None
+    fault = w.check(10.31)
+    assert fault is not None and "no LIDAR cloud for 0.31 s" in fault
+
+
+def test_a_pose_that_stops_updating_is_a_fault():
+    w = Watchdog()
+    assert w.check(10.5, newest_pose_s=10.0) is None
+    fault = w.check(10.6, newest_pose_s=10.0)
+    assert fault is not None and "no new pose for 0.60 s" in fault
+
+
+def test_three_consecutive_pose_failures_are_a_fault():
+    w = Watchdog()
+    assert w.pose_failed("extrapolation") is None
+    assert w.pose_failed("extrapolation") is None
+    w.pose_ok()
+    assert w.pose_failed("x") is None
+    assert w.pose_failed("x") is None
+    fault = w.pose_failed("lookup would require extrapolation")
+    assert fault is not None and "3 times in a row" in fault and "extrapolation" in fault

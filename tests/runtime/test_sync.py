@@ -1,0 +1,258 @@
+"""Start synchronisation over a simulated, lossy, late, duplicating and reordering network."""
+
+from __future__ import annotations
+
+import heapq
+import random
+from dataclasses import dataclass, field
+
+import pytest
+from choreo_runtime.sync import Echo, StartSync, SyncMessage, SyncPhase
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+DIGEST = "sha256:" + "a" * 64
+OTHER_DIGEST = "sha256:" + "b" * 64
+PERIOD = 0.1
+
+
+@dataclass
+class Node:
+    role: str
+    sync: StartSync
+    boot_s: float
+    clock_offset_s: float = 0.0
+    started_at_s: float | None = None  # global time of the poll that started it
+
+    def local(self, t: float) -> float:
+        return t + self.clock_offset_s
+
+
+@dataclass
+class Network:
+    """A broadcast medium: each copy of a message is lost with probability `loss`, delayed by
+    U(0, max_delay) (so messages overtake each other), and sent twice with probability `dup`."""
+
+    loss: float
+    max_delay_s: float
+    dup: float
+    seed: int
+    nodes: dict[str, Node] = field(default_factory=dict)
+    queue: list[tuple[float, int, str, object]] = field(default_factory=list)
+    _seq: int = 0
+
+    def __post_init__(self) -> None:
+        self.rng = random.Random(self.seed)
+
+    def push(self, t: float, kind: str, data: object) -> None:
+        self._seq += 1
+        heapq.heappush(self.queue, (t, self._seq, kind, data))
+
+    def add(self, node: Node, phase_s: float) -> None:
+        self.nodes[node.role] = node
+        self.push(node.boot_s + phase_s, "poll", node.role)
+
+    def broadcast(self, t: float, msg: SyncMessage) -> None:
+        for role in self.nodes:
+            if role == msg.sender:
+                continue
+            copies = 2 if self.rng.random() < self.dup else 1
+            for _ in range(copies):
+                if self.rng.random() < self.loss:
+                    continue
+                self.push(t + self.rng.uniform(0.0, self.max_delay_s), "deliver", (role, msg))
+
+    def run(self, t_end: float) -> None:
+        while self.queue and self.queue[0][0] <= t_end:
+            t, _, kind, data = heapq.heappop(self.queue)
+            if kind == "poll":
+                node = self.nodes[data]  # type: ignore[index]
+                msg = node.sync.poll(node.local(t))
+                if node.sync.phase == SyncPhase.STARTED and node.started_at_s is None:
+                    node.started_at_s = t
+                if msg is not None:
+                    self.broadcast(t, msg)
+                self.push(t + PERIOD, "poll", node.role)
+            else:
+                role, msg = data  # type: ignore[misc]
+                node = self.nodes[role]
+                if t >= node.boot_s:  # nobody listens before the program runs
+                    node.sync.on_message(node.local(t), msg)
+
+
+def fleet(n, loss, max_delay, dup, seed, boots=None, digests=None, offsets=None, phases=None):
+    roles = [f"R{i + 1}" for i in range(n)]
+    net = Network(loss, max_delay, dup, seed)
+    for i, role in enumerate(roles):
+        digest = (digests or {}).get(role, DIGEST)
+        node = Node(
+            role,
+            StartSync(role, roles, digest),
+            (boots or [0.0] * n)[i],
+            (offsets or {}).get(role, 0.0),
+        )
+        net.add(node, (phases or [0.0] * n)[i])
+    return net, roles
+
+
+networks = dict(
+    loss=st.floats(0.0, 0.3),
+    max_delay=st.floats(0.0, 0.5),
+    dup=st.floats(0.0, 0.3),
+    seed=st.integers(0, 2**31),
+)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    n=st.integers(2, 4),
+    boots=st.lists(st.floats(0.0, 3.0), min_size=4, max_size=4),
+    phases=st.lists(st.floats(0.0, PERIOD), min_size=4, max_size=4),
+    **networks,
+)
+def test_everyone_starts_at_the_same_instant(n, boots, phases, loss, max_delay, dup, seed):
+    net, roles = fleet(n, loss, max_delay, dup, seed, boots=boots[:n], phases=phases[:n])
+    net.run(40.0)
+    starts = [net.nodes[r].sync.start_s for r in roles]
+    assert all(net.nodes[r].sync.phase == SyncPhase.STARTED for r in roles), [
+        net.nodes[r].sync.status for r in roles
+    ]
+    assert max(starts) - min(starts) <= 0.010  # type: ignore[operator]
+    for r in roles:
+        node = net.nodes[r]
+        # It started at its first poll at or after the agreed instant, not before.
+        assert node.sync.start_s <= node.started_at_s < node.sync.start_s + PERIOD + 1e-9
+        # The instant is the latest proposal: nobody's proposal is later.
+        assert node.sync.proposal_s <= node.sync.start_s
+
+
+@settings(max_examples=20, deadline=None)
+@given(n=st.integers(2, 4), missing=st.integers(0, 3), **networks)
+def test_nobody_starts_while_a_robot_is_missing(n, missing, loss, max_delay, dup, seed):
+    missing %= n
+    late_boot = 15.0
+    boots = [late_boot if i == missing else 0.0 for i in range(n)]
+    net, roles = fleet(n, loss, max_delay, dup, seed, boots=boots)
+    net.run(late_boot)
+    absent = roles[missing]
+    for r in roles:
+        node = net.nodes[r]
+        assert node.started_at_s is None and node.sync.start_s is None
+        if r != absent:
+            assert absent in node.sync.waiting_for
+            assert absent in node.sync.status
+    # Once it runs, everyone starts, no earlier than four seconds after it booted.
+    net.run(late_boot + 30.0)
+    for r in roles:
+        node = net.nodes[r]
+        assert node.sync.phase == SyncPhase.STARTED, node.sync.status
+        assert node.sync.start_s >= late_boot + 4.0
+
+
+@settings(max_examples=20, deadline=None)
+@given(n=st.integers(3, 4), odd=st.integers(0, 3), **networks)
+def test_a_differing_plan_stops_everyone_naming_the_robot(n, odd, loss, max_delay, dup, seed):
+    odd_role = f"R{odd % n + 1}"
+    net, roles = fleet(n, loss, max_delay, dup, seed, digests={odd_role: OTHER_DIGEST})
+    net.run(30.0)
+    for r in roles:
+        sync = net.nodes[r].sync
+        assert net.nodes[r].started_at_s is None and sync.phase == SyncPhase.REFUSED
+        assert sync.culprits == (odd_role,), (r, sync.refusal)
+        assert f"plan digest mismatch: {odd_role} runs a different plan" in sync.refusal
+
+
+def test_with_two_robots_a_digest_mismatch_names_both():
+    net, roles = fleet(2, 0.0, 0.05, 0.0, 1, digests={"R2": OTHER_DIGEST})
+    net.run(10.0)
+    for r in roles:
+        sync = net.nodes[r].sync
+        assert sync.phase == SyncPhase.REFUSED and sync.culprits == ("R1", "R2")
+        assert "R1" in sync.refusal and "R2" in sync.refusal
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    n=st.integers(3, 4),
+    odd=st.integers(0, 3),
+    sign=st.sampled_from([-1.0, 1.0]),
+    loss=st.floats(0.0, 0.3),
+    max_delay=st.floats(0.0, 0.020),
+    dup=st.floats(0.0, 0.3),
+    seed=st.integers(0, 2**31),
+)
+def test_a_clock_50_ms_off_is_named_and_nobody_starts(n, odd, sign, loss, max_delay, dup, seed):
+    odd_role = f"R{odd % n + 1}"
+    net, roles = fleet(n, loss, max_delay, dup, seed, offsets={odd_role: sign * 0.050})
+    net.run(30.0)
+    for r in roles:
+        sync = net.nodes[r].sync
+        assert net.nodes[r].started_at_s is None and sync.start_s is None
+        assert sync.phase == SyncPhase.REFUSED
+        assert sync.culprits == (odd_role,), (r, sync.refusal)
+        assert "clock check failed" in sync.refusal and odd_role in sync.refusal
+
+
+@settings(max_examples=10, deadline=None)
+@given(n=st.integers(2, 4), offset=st.floats(-0.010, 0.010), **networks)
+def test_small_or_uncertain_clock_offsets_do_not_stop_the_start(
+    n, offset, loss, max_delay, dup, seed
+):
+    # 10 ms is within the limit; delays up to 0.5 s leave the estimate uncertain (±250 ms),
+    # which is no reason to refuse. The start instants differ by the clock offset only.
+    net, roles = fleet(n, loss, max_delay, dup, seed, offsets={"R1": offset})
+    net.run(40.0)
+    for r in roles:
+        assert net.nodes[r].sync.phase == SyncPhase.STARTED, net.nodes[r].sync.status
+    global_starts = [net.nodes[r].sync.start_s - net.nodes[r].clock_offset_s for r in roles]
+    assert max(global_starts) - min(global_starts) <= abs(offset) + 1e-9
+
+
+def test_the_clock_estimate_follows_the_ntp_formula():
+    sync = StartSync("R1", ["R1", "R2"], DIGEST)
+    first = sync.poll(10.0)
+    assert first is not None
+    # R2's clock is 0.25 s ahead. Our message left at 10.0 and took 0.03 s: R2 got it at
+    # 10.28 on its clock, answered at 10.33 (its clock) and that took 0.01 s: back at 10.09.
+    reply = SyncMessage("R2", 10.33, DIGEST, (Echo("R1", 10.0, 10.28),))
+    sync.on_message(10.09, reply)
+    est = sync.clock_estimate("R2")
+    assert est is not None
+    # offset = ((10.28 - 10.0) + (10.33 - 10.09)) / 2 = 0.26 (true 0.25, within ±0.02)
+    assert est.offset_s == pytest.approx(0.26)
+    assert est.uncertainty_s == pytest.approx(0.02)  # round trip 0.04 = 0.09 - 0.05
+    assert sync.culprits == ("R1", "R2")
+    assert "differ by +260 ms" in sync.refusal
+
+
+def test_a_refusal_is_passed_on_with_its_reason():
+    sync = StartSync("R1", ["R1", "R2", "R3"], DIGEST)
+    sync.poll(0.0)
+    sync.on_message(
+        0.05,
+        SyncMessage(
+            "R2", 0.04, DIGEST, (), None, "R2 refuses to start: R2 is 0.42 m from its start slot"
+        ),
+    )
+    assert sync.phase == SyncPhase.REFUSED
+    assert "R2 is 0.42 m from its start slot" in sync.refusal
+
+
+def test_messages_from_ourselves_and_strangers_are_ignored():
+    sync = StartSync("R1", ["R1", "R2"], DIGEST)
+    sync.on_message(0.0, SyncMessage("R1", 0.0, OTHER_DIGEST))
+    sync.on_message(0.0, SyncMessage("X9", 0.0, OTHER_DIGEST))
+    assert sync.refusal is None and sync.unknown_senders == ["X9"]
+
+
+@pytest.mark.parametrize("offset_s,refused", [(0.045, True), (0.035, False), (-0.045, True)])
+def test_the_clock_limit_is_20_ms_beyond_half_the_best_round_trip(offset_s, refused):
+    sync = StartSync("R1", ["R1", "R2"], DIGEST)
+    sync.poll(0.0)
+    # A 40 ms round trip (uncertainty 20 ms), symmetric, so the estimate is exact: it is
+    # refused only if |offset| - 20 ms > 20 ms.
+    t2 = 0.020 + offset_s
+    sync.on_message(0.040, SyncMessage("R2", t2, DIGEST, (Echo("R1", 0.0, t2),)))
+    est = sync.clock_estimate("R2")
+    assert est.offset_s == pytest.approx(offset_s) and est.uncertainty_s == pytest.approx(0.020)
+    assert (sync.refusal is not None) == refused
