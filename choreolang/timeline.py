@@ -124,6 +124,9 @@ class _Builder:
                 return self._show(), self.diagnostics
         self.active = [self._open(frozenset(first.roles), (), first)]
         i = 1
+        if len(body) > 1 and isinstance(body[1], NewVL):  # a fresh leader for the first formation
+            self.active[0].steps.append(body[1])
+            i = 2
         while i < len(body):
             instruction = body[i]
             if isinstance(instruction, Formation):
