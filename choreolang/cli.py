@@ -66,6 +66,11 @@ def _argument_parser() -> argparse.ArgumentParser:
         description="Print a commented scenario that uses every instruction and passes check.",
     )
     demo.set_defaults(handler=_run_demo)
+
+    from choreolang import cli_fmt, cli_lint
+
+    cli_lint.add_parser(commands)
+    cli_fmt.add_parser(commands)
     return parser
 
 

@@ -209,7 +209,7 @@ SYNTAX_ERROR = _register(
     _E,
     "Any other syntax error.",
     "The message says what was found and what the statement's signature is.",
-    _HEADER + "row R1,R2 0 1.2\nmove : 0\n",
+    _HEADER + "row R1,R2 0 1.2\n2 move\n",
     _HEADER + "row R1,R2 0 1.2\nmove 2 0\n",
 )
 
@@ -313,6 +313,457 @@ UNNAMED_MERGE = _register(
     "row R1 0 0\nrow R2 0 0\nrow R3 0 0\nnewVL\nrow R1,R2 0 1.2\nnewVL\n",
     "robots R1 R2 R3\ngroups\ng1 R1\ng2 R2\ng3 R3\ng12 R1 R2\nstart\n"
     "row R1,R2,R3 0 1.2\nrow R1 0 0\nrow R2 0 0\nrow R3 0 0\nnewVL\nrow R1,R2 0 1.2\nnewVL\n",
+)
+
+# ---------------------------------------------------------------------------- check: rules
+# The semantic checker (choreolang.checker, rules in choreolang.rules). C20x roles and models,
+# C21x groups, C22x formation changes on the timelines, C23x formation lines, C24x movement.
+
+_W = Severity.WARNING
+_ROW2 = "robots R1 R2\nrow R1,R2 0 1.2\n"
+_GROUPS = "robots R1 R2\ngroups\nleft R1\nright R2\nstart\nrow R1,R2 0 1.6\nmove 2 0\n"
+_SPLIT = "row R1 0 0\nrow R2 0 0\nnewVL\nmove 2 20 left\nmove 2 -20 right\n"
+
+DUPLICATE_ROLE = _register(
+    "C201",
+    "duplicate-role",
+    _E,
+    "A role listed twice on the `robots` line.",
+    "Every robot has one role, and every role names one robot: list each role once.",
+    "robots R1 R2 R1\nrow R1,R2 0 1.2\nmove 2 0\n",
+    "robots R1 R2 R3\nrow R1,R2,R3 0 1.2\nmove 2 0\n",
+)
+UNKNOWN_ROLE = _register(
+    "C202",
+    "unknown-role",
+    _E,
+    "A role that the `robots` line does not declare, in a formation line or as whom `say` "
+    "addresses.",
+    "Formation lines place declared robots only, and `say` speaks through a group or a "
+    "declared robot. The hint names the closest declared role.",
+    "robots R1 R2\nrow R1,R3 0 1.2\nmove 2 0\n",
+    "robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0\n",
+)
+ROLE_TWICE_IN_FORMATION = _register(
+    "C203",
+    "role-twice-in-formation",
+    _E,
+    "A formation line that lists a robot twice.",
+    "A robot has one slot in a formation: list each robot once.",
+    "robots R1 R2\nrow R1,R1 0 1.2\nmove 2 0\n",
+    "robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0\n",
+)
+UNKNOWN_MODEL = _register(
+    "C204",
+    "unknown-model",
+    _E,
+    "A robot model that is neither in the catalogue nor in the fleet file.",
+    "The catalogue has `husky`, `tradr` and `sim2d` (the default); `--fleet FILE` adds "
+    "models or overrides their figures. Model names are case-sensitive.",
+    "robots R1:huskey R2:husky\nrow R1,R2 0 1.2\nmove 2 0\n",
+    "robots R1:husky R2:husky\nrow R1,R2 0 1.2\nmove 2 0\n",
+)
+EMPTY_BODY = _register(
+    "C205",
+    "empty-body",
+    _E,
+    "The scenario has no instructions: nothing places the robots.",
+    "After the header comes the body, starting with a formation line that places every robot.",
+    "robots R1 R2\n",
+    "robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0\n",
+)
+
+UNKNOWN_GROUP_MEMBER = _register(
+    "C210",
+    "unknown-group-member",
+    _E,
+    "A group lists a robot that the `robots` line does not declare.",
+    "A group's members are roles of the `robots` line. The hint names the closest role.",
+    "robots R1 R2\ngroups\nleft R1\nright R3\nstart\nrow R1,R2 0 1.6\nmove 2 0\n" + _SPLIT,
+    _GROUPS + _SPLIT,
+)
+EMPTY_GROUP = _register(
+    "C211",
+    "empty-group",
+    _E,
+    "A group without robots.",
+    "A group line is its name followed by its robots; a group without robots can never be "
+    "a subformation.",
+    "robots R1 R2\ngroups\nleft R1\nright R2\nnobody\nstart\nrow R1,R2 0 1.6\nmove 2 0\n" + _SPLIT,
+    _GROUPS + _SPLIT,
+)
+DUPLICATE_GROUP = _register(
+    "C212",
+    "duplicate-group",
+    _E,
+    "A group name defined twice.",
+    "Group names are unique; the first definition counts. Rename one of them, or merge "
+    "their lines.",
+    "robots R1 R2\ngroups\nleft R1\nleft R2\nright R2\nstart\nrow R1,R2 0 1.6\nmove 2 0\n" + _SPLIT,
+    _GROUPS + _SPLIT,
+)
+SAME_ROBOTS_AS_GROUP = _register(
+    "C213",
+    "same-robots-as-group",
+    _E,
+    "A group with exactly the robots of an earlier group.",
+    "A formation line with those robots defines the subformation of the first such group, "
+    "so the second name could never be used. Use the first name, or change the members.",
+    "robots R1 R2\ngroups\nleft R1\nright R2\nport R1\nstart\nrow R1,R2 0 1.6\nmove 2 0\n" + _SPLIT,
+    _GROUPS + _SPLIT,
+)
+MEMBER_TWICE_IN_GROUP = _register(
+    "C214",
+    "member-twice-in-group",
+    _E,
+    "A group that lists a robot twice.",
+    "A group is a set of robots: list each member once.",
+    "robots R1 R2\ngroups\nleft R1 R1\nright R2\nstart\nrow R1,R2 0 1.6\nmove 2 0\n" + _SPLIT,
+    _GROUPS + _SPLIT,
+)
+UNUSED_GROUP = _register(
+    "C215",
+    "unused-group",
+    _W,
+    "A group that no formation line and no instruction uses.",
+    "A group is used when a formation line splits it off (or merges it) or an instruction "
+    "names it. An unused group is harmless but often a leftover or a misspelt name. Not "
+    "reported while the show's structure has errors.",
+    "robots R1 R2\ngroups\nleft R1\nright R2\nspare R1 R2\nstart\nrow R1,R2 0 1.6\n"
+    "move 2 0\n" + _SPLIT,
+    _GROUPS + _SPLIT,
+)
+
+CHANGE_WITHOUT_MOVEMENT = _register(
+    "C220",
+    "change-without-movement",
+    _E,
+    "A formation change that moves slots, with no movement after it.",
+    "Slots move to their new offsets while the formation drives (over the next `move` or "
+    "`circle`); robots never step sideways on the spot. A change at the end of a timeline "
+    "would have to. Add a movement after it, or remove it.",
+    _ROW2 + "move 2 0\nrow R1,R2 0 2.4\n",
+    _ROW2 + "move 2 0\nrow R1,R2 0 2.4\nmove 2 0\n",
+)
+NO_EFFECT_AT_END = _register(
+    "C221",
+    "no-effect-at-end",
+    _W,
+    "An instruction after the last movement that changes nothing.",
+    "At the end of a timeline, `speed` has no movement left to set, `wait` nothing left to "
+    "wait for, and a formation line that moves no slot describes what already is.",
+    _ROW2 + "move 2 0\nspeed 0.5\n",
+    _ROW2 + "speed 0.5\nmove 2 0\n",
+)
+
+SHAPE_MISMATCH = _register(
+    "C230",
+    "shape-mismatch",
+    _E,
+    "An arrangement that does not fit its shape.",
+    "`row`: one row. `column`: one robot per row. `triangle`: two rows, one robot in front "
+    "of two or more. `square`: two rows of two. `grid` takes any arrangement; the hint "
+    "names the shape that fits.",
+    "robots R1 R2\nrow R1;R2 1.8 0\nmove 2 0\n",
+    "robots R1 R2\ncolumn R1;R2 1.8 0\nmove 2 0\n",
+)
+ROW_GAPS_COUNT = _register(
+    "C231",
+    "row-gaps-count",
+    _E,
+    "ROW_GAPS has neither one value nor one value per gap between rows.",
+    "ROW_GAPS is one value for every gap, or exactly rows − 1 values, front to back. A "
+    "single row has no gap: write `0`.",
+    "robots R1 R2 R3\ncolumn R1;R2;R3 1.8,1.8,1.8 0\nmove 2 0\n",
+    "robots R1 R2 R3\ncolumn R1;R2;R3 1.8,2.0 0\nmove 2 0\n",
+)
+SPACINGS_COUNT = _register(
+    "C232",
+    "spacings-count",
+    _E,
+    "SPACINGS has neither one entry nor one entry per row, or an entry does not fit its row.",
+    "SPACINGS has one entry for every row (or one entry for all rows), front to back, "
+    "separated by `;`. An entry is one value for every gap of its row, or exactly one value "
+    "per gap between neighbours (robots − 1), left to right.",
+    "robots R1 R2 R3\nrow R1,R2,R3 0 1.2,1.2,1.2\nmove 2 0\n",
+    "robots R1 R2 R3\nrow R1,R2,R3 0 1.2,1.6\nmove 2 0\n",
+)
+NEGATIVE_DISTANCE = _register(
+    "C233",
+    "negative-distance",
+    _E,
+    "A negative row gap or spacing.",
+    "Row gaps and spacings are distances between robots' centres, front to back and left "
+    "to right: never negative. To swap robots, swap them in the arrangement.",
+    "robots R1 R2\nrow R1,R2 0 -1.2\nmove 2 0\n",
+    "robots R1 R2\nrow R2,R1 0 1.2\nmove 2 0\n",
+)
+FOOTPRINTS_OVERLAP = _register(
+    "C234",
+    "footprints-overlap",
+    _E,
+    "Two robots of a formation line whose footprints overlap or touch standing still.",
+    "Row gaps and spacings are centre to centre. Each robot's footprint is its model's "
+    "length × width rectangle along the heading, centred on its slot; two of them must not "
+    "overlap or touch. For example `sim2d` robots (1.2 m long) in rows 1.2 m apart stand "
+    "bumper to bumper, as in thesis Listing 6.3.",
+    "robots R1 R2\ncolumn R1;R2 1.2 0\nmove 2 0\n",
+    "robots R1 R2\ncolumn R1;R2 1.8 0\nmove 2 0\n",
+)
+GAP_UNDER_STOP_DISTANCE = _register(
+    "C235",
+    "gap-under-stop-distance",
+    _W,
+    "The free gap between a robot and the one ahead of it is under the stop distance.",
+    "Each robot stops for an obstacle closer than the stop distance (0.55 m) in front of or "
+    "behind it, and a teammate is such an obstacle: the rear robot would stop for its own "
+    "teammate. The free gap is the row gap minus half of each robot's length.",
+    "robots R1 R2\ncolumn R1;R2 1.5 0\nmove 2 0\n",
+    "robots R1 R2\ncolumn R1;R2 1.8 0\nmove 2 0\n",
+)
+
+MOVE_BACKWARDS = _register(
+    "C240",
+    "move-backwards",
+    _E,
+    "`move` with a negative distance.",
+    "The leader never reverses (thesis ch. 6): X is at least 0. To go back, turn (THETA) "
+    "and drive forward.",
+    _ROW2 + "move -2 0\n",
+    _ROW2 + "move 2 0\n",
+)
+CIRCLE_ANGLE_NOT_POSITIVE = _register(
+    "C241",
+    "circle-angle-not-positive",
+    _E,
+    "`circle` with a central angle THETA that is not positive.",
+    "THETA is how far round the arc goes, always positive; the sign of R says which way "
+    "(R > 0 left, R < 0 right).",
+    _ROW2 + "circle 3 -90 0.2\n",
+    _ROW2 + "circle -3 90 0.2\n",
+)
+CIRCLE_OMEGA_NOT_POSITIVE = _register(
+    "C242",
+    "circle-omega-not-positive",
+    _E,
+    "`circle` with an angular speed OMEGA that is not positive.",
+    "OMEGA is the desired angular speed in rad/s, always positive; it is halved until the "
+    "arc's speed is feasible.",
+    _ROW2 + "circle 3 90 0\n",
+    _ROW2 + "circle 3 90 0.2\n",
+)
+CIRCLE_TOO_TIGHT = _register(
+    "C243",
+    "circle-too-tight",
+    _E,
+    "`circle` whose |R| is not larger than a member's lateral offset.",
+    "On an arc of radius |R| a robot |d| metres beside the leader's path drives a circle of "
+    "radius |R| − |d|; when |d| reaches |R| the inner robot would have to reverse (thesis "
+    "ch. 6). During a formation change both the old and the new offsets count.",
+    "robots R1 R2\nrow R1,R2 0 2.4\ncircle 1 90 0.2\n",
+    "robots R1 R2\nrow R1,R2 0 2.4\ncircle 2 90 0.2\n",
+)
+SPEED_ABOVE_V_MAX = _register(
+    "C244",
+    "speed-above-v-max",
+    _E,
+    "`speed` faster than the slowest member of the formation can drive.",
+    "The cruise speed applies to the whole (sub)formation, so its slowest robot must be able "
+    "to drive it; staying at or below 0.7 × its v_max leaves headroom to catch up.",
+    "robots R1:husky R2:tradr\nrow R1,R2 0 1.2\nspeed 0.8\nmove 2 0\n",
+    "robots R1:husky R2:tradr\nrow R1,R2 0 1.2\nspeed 0.35\nmove 2 0\n",
+)
+SPEED_NOT_POSITIVE = _register(
+    "C245",
+    "speed-not-positive",
+    _E,
+    "`speed` of zero or less.",
+    "The cruise speed is in m/s and positive; to stand still, use `wait`.",
+    _ROW2 + "speed 0\nmove 2 0\n",
+    _ROW2 + "speed 0.5\nmove 2 0\n",
+)
+WAIT_NOT_POSITIVE = _register(
+    "C246",
+    "wait-not-positive",
+    _E,
+    "`wait` of zero or fewer seconds.",
+    "`wait SECONDS` stands still for a positive number of seconds.",
+    _ROW2 + "move 2 0\nwait 0\nmove 2 0\n",
+    _ROW2 + "move 2 0\nwait 1.5\nmove 2 0\n",
+)
+ZERO_SPIN = _register(
+    "C247",
+    "zero-spin",
+    _E,
+    "`spin 0`, a spin that does not turn.",
+    "DEGREES is how far every member turns on the spot: positive turns left, negative "
+    "right, zero not at all.",
+    _ROW2 + "move 2 0\nspin 0\nmove 2 0\n",
+    _ROW2 + "move 2 0\nspin 360\nmove 2 0\n",
+)
+
+# ---------------------------------------------------------------------------- check: fleet files
+# A fleet file (`--fleet FILE`, choreolang.fleet) overrides catalogue figures and adds models.
+# Its examples are TOML, not scenarios.
+
+FLEET_SYNTAX = _register(
+    "C250",
+    "fleet-syntax",
+    _E,
+    "The fleet file is not valid TOML.",
+    "A fleet file is TOML: one `[models.NAME]` table per model, with `key = value` lines.",
+    "[models.husky]\nv_max_m_s = \n",
+    "[models.husky]\nv_max_m_s = 0.8\n",
+)
+FLEET_UNKNOWN_KEY = _register(
+    "C251",
+    "fleet-unknown-key",
+    _E,
+    "A key the fleet file does not know, or a model name that is not a name.",
+    "The file has one table, `models`, holding one table per model name; a model's keys are "
+    "`length_m`, `width_m`, `v_max_m_s`, `w_max_rad_s`, `a_max_m_s2` and "
+    "`alpha_max_rad_s2`. Model names follow the rules for names.",
+    "[models.husky]\nvmax = 0.8\n",
+    "[models.husky]\nv_max_m_s = 0.8\n",
+)
+FLEET_BAD_VALUE = _register(
+    "C252",
+    "fleet-bad-value",
+    _E,
+    "A fleet value that is not a positive, finite number.",
+    "Every figure of a model is a positive number in the unit its key names (metres, m/s, "
+    "rad/s, m/s², rad/s²).",
+    "[models.husky]\nv_max_m_s = -0.8\n",
+    "[models.husky]\nv_max_m_s = 0.8\n",
+)
+FLEET_MISSING_FIELD = _register(
+    "C253",
+    "fleet-missing-field",
+    _E,
+    "A new model in the fleet file without its footprint or top speed.",
+    "A model the catalogue does not have needs `length_m`, `width_m` and `v_max_m_s`; the "
+    "other figures default to the catalogue's defaults.",
+    "[models.jackal]\nlength_m = 0.51\nwidth_m = 0.43\n",
+    "[models.jackal]\nlength_m = 0.51\nwidth_m = 0.43\nv_max_m_s = 2.0\n",
+)
+
+# ---------------------------------------------------------------------------- lint
+# Style rules of `choreo lint` (choreolang.lint, rules in choreolang.rules): warnings only.
+# L1xx layout, L2xx numbers, L3xx the show. `choreo fmt` fixes every L1xx and L2xx.
+
+TAB = _register(
+    "L101",
+    "tab",
+    _W,
+    "A tab character outside a string.",
+    "Tabs look different in every editor; separate words with single spaces.",
+    _ROW2 + "move\t2 0\n",
+    _ROW2 + "move 2 0\n",
+)
+TRAILING_WHITESPACE = _register(
+    "L102",
+    "trailing-whitespace",
+    _W,
+    "Whitespace at the end of a line.",
+    "Invisible and easily changed by editors, it makes diffs noisy.",
+    _ROW2 + "move 2 0   \n",
+    _ROW2 + "move 2 0\n",
+)
+COMMENT_SPACE = _register(
+    "L103",
+    "comment-space",
+    _W,
+    "A comment without a space after `#`.",
+    "Comments read `# text`, as in the thesis. `#` alone and `##` banners are fine.",
+    _ROW2 + "move 2 0  #forward\n",
+    _ROW2 + "move 2 0  # forward\n",
+)
+SPACE_IN_LIST = _register(
+    "L104",
+    "space-in-list",
+    _W,
+    "Spaces inside an arrangement, a number list or `ROLE:MODEL`.",
+    "Spaces next to `,`, `;` and `:` are tolerated, but the canonical form has none, so that "
+    "every part of a formation line is one word.",
+    "robots R1 R2\nrow R1 , R2 0 1.2\nmove 2 0\n",
+    "robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0\n",
+)
+NUMBER_STYLE = _register(
+    "L201",
+    "number-style",
+    _W,
+    "A number written `1.` or `.5`.",
+    "Both parse, but `1.0` and `0.5` are easier to read (and harder to misread).",
+    _ROW2 + "move 2. 0\nwait .5\nmove 2 0\n",
+    _ROW2 + "move 2.0 0\nwait 0.5\nmove 2 0\n",
+)
+REDUNDANT_SIGN = _register(
+    "L202",
+    "redundant-sign",
+    _W,
+    "A number with a `+` sign, or a `-` before zero.",
+    "Numbers without a sign are positive, and zero has none.",
+    _ROW2 + "move +2 -0\n",
+    _ROW2 + "move 2 0\n",
+)
+ZERO_LENGTH_MOVE = _register(
+    "L301",
+    "zero-length-move",
+    _W,
+    "`move 0 THETA`: a move that drives nowhere.",
+    "`move 0 0` does nothing. `move 0 THETA` asks to turn without driving, and the "
+    "formation cannot turn on the spot: give the turn a distance, or use `spin` to turn the "
+    "robots where they stand.",
+    _ROW2 + "move 2 0\nmove 0 0\nmove 2 0\n",
+    _ROW2 + "move 2 0\nmove 2 0\n",
+)
+REPLACED_FORMATION = _register(
+    "L302",
+    "replaced-formation",
+    _W,
+    "A formation line that another one replaces before any movement.",
+    "Slots move to a formation line's offsets over the next movement; when another "
+    "formation line for the same robots comes first, the robots never take this one.",
+    _ROW2 + "move 2 0\nrow R1,R2 0 2.4\nrow R1,R2 0 1.6\nmove 2 0\n",
+    _ROW2 + "move 2 0\nrow R1,R2 0 1.6\nmove 2 0\n",
+)
+LARGE_TURN = _register(
+    "L303",
+    "large-turn",
+    _W,
+    "A `move` that turns more than 180°.",
+    "`move X 270` turns three quarters round to the left, where `move X -90` turns a quarter "
+    "to the right and ends with the same heading; the long way round is rarely meant.",
+    _ROW2 + "move 2 0\nmove 2 270\n",
+    _ROW2 + "move 2 0\nmove 2 -90\n",
+)
+EMPTY_SAY = _register(
+    "L304",
+    "empty-say",
+    _W,
+    "`say` with an empty text.",
+    "There is nothing to speak; write the sentence or remove the line.",
+    _ROW2 + 'say ""\nmove 2 0\n',
+    _ROW2 + 'say "Hello"\nmove 2 0\n',
+)
+REPLACED_SPEED = _register(
+    "L305",
+    "replaced-speed",
+    _W,
+    "A `speed` that another `speed` replaces before any movement.",
+    "The cruise speed takes effect at the next movement; the earlier `speed` never does.",
+    _ROW2 + "speed 0.3\nspeed 0.5\nmove 2 0\n",
+    _ROW2 + "speed 0.5\nmove 2 0\n",
+)
+UNUSED_DISTANCE = _register(
+    "L306",
+    "unused-distance",
+    _W,
+    "A non-zero row gap or spacing that separates nothing.",
+    "A single row has no gap between rows, and a row of one robot no gap between "
+    "neighbours; their value is ignored, and `0` says so.",
+    "robots R1 R2\ncolumn R1;R2 1.8 1.2\nmove 2 0\n",
+    "robots R1 R2\ncolumn R1;R2 1.8 0\nmove 2 0\n",
 )
 
 # ---------------------------------------------------------------------------- internal

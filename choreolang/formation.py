@@ -8,6 +8,7 @@ A robot's offset is (behind_m, left_m): `left_m` metres to the left of the leade
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from choreolang.ast import Formation
@@ -69,3 +70,21 @@ def slot_offsets(formation: Formation) -> dict[str, Offset] | None:
         for name, x in zip(row, from_left, strict=True):
             offsets[name.text] = Offset(behind, half_width - x)
     return offsets
+
+
+def offsets_from_new_leader(
+    standing: Mapping[str, Offset], front_row: Sequence[str]
+) -> dict[str, Offset] | None:
+    """Where robots standing at `standing` are relative to the fresh leader `newVL` places.
+
+    The new leader is 0.5 m ahead of the foremost robot of the front row (the first row of the
+    formation line before `newVL`), laterally in the middle between that row's outermost
+    robots, with the current heading (design §3). Offsets are taken at rest on a straight.
+    None when a front-row robot's standing offset is unknown.
+    """
+    if not front_row or any(role not in standing for role in front_row):
+        return None
+    ahead = min(standing[role].behind_m for role in front_row) - LEADER_AHEAD_M
+    lefts = [standing[role].left_m for role in front_row]
+    middle = (max(lefts) + min(lefts)) / 2
+    return {role: Offset(o.behind_m - ahead, o.left_m - middle) for role, o in standing.items()}

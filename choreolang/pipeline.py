@@ -6,11 +6,13 @@ parsing (with the block structure); the semantic checker, compiler and verifier 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 from choreolang import codes
 from choreolang.ast import Program
 from choreolang.diagnostics import Diagnostic
+from choreolang.models import RobotModel
 from choreolang.source import SourceFile, Span
 
 _BOM = b"\xef\xbb\xbf"
@@ -53,23 +55,29 @@ def decode(name: str, data: bytes) -> tuple[SourceFile, Diagnostic | None]:
         return source, diagnostic
 
 
-def check_source(source: SourceFile) -> CheckResult:
-    """Run every stage that applies; later stages run only on what earlier ones accepted."""
-    from choreolang import timeline
+def check_source(source: SourceFile, models: Mapping[str, RobotModel] | None = None) -> CheckResult:
+    """Run every stage that applies; later stages run only on what earlier ones accepted.
+
+    `models` is the robot model catalogue (default: the built-in one; a fleet file's).
+    """
+    from choreolang import checker, timeline
     from choreolang.diagnostics import sort_key
     from choreolang.parser import parse
 
     parsed = parse(source)
     if parsed.program is None:
         return CheckResult(source, None, parsed.diagnostics)
-    _, structure = timeline.build(parsed.program)
-    diagnostics = tuple(sorted(structure, key=sort_key))
+    show, structure = timeline.build(parsed.program)
+    checked = checker.check(source, parsed.program, show, structure, models)
+    diagnostics = tuple(sorted(checked, key=sort_key))
     return CheckResult(source, parsed.program, diagnostics)
 
 
-def check_bytes(name: str, data: bytes) -> CheckResult:
+def check_bytes(
+    name: str, data: bytes, models: Mapping[str, RobotModel] | None = None
+) -> CheckResult:
     """Decode, then check; undecodable input stops after its P001."""
     source, error = decode(name, data)
     if error is not None:
         return CheckResult(source, None, (error,))
-    return check_source(source)
+    return check_source(source, models)

@@ -23,6 +23,12 @@ def test_wheel_ships_grammar_and_demo_and_works_outside_the_source_tree(tmp_path
     assert "choreolang/grammar/choreo.lark" in names
     assert "choreolang/demo.choreo" in names
     assert "choreo_runtime/plan.schema.json" in names
+    sources = {
+        str(path.relative_to(ROOT))
+        for path in (ROOT / "choreolang").rglob("*.py")
+        if "__pycache__" not in path.parts
+    }
+    assert sources - set(names) == set(), "packages missing from [tool.setuptools] packages"
     site = tmp_path / "site"
     zipfile.ZipFile(wheel).extractall(site)
     env = {**os.environ, "PYTHONPATH": str(site)}
