@@ -67,10 +67,11 @@ def _argument_parser() -> argparse.ArgumentParser:
     )
     demo.set_defaults(handler=_run_demo)
 
-    from choreolang import cli_fmt, cli_lint
+    from choreolang import cli_fmt, cli_lint, cli_lsp
 
     cli_lint.add_parser(commands)
     cli_fmt.add_parser(commands)
+    cli_lsp.add_parser(commands)
     return parser
 
 

@@ -1,0 +1,587 @@
+"""The language server: end to end over stdio with a real LSP client (pytest-lsp) speaking to
+`python -m choreolang lsp`, and its position, completion and outline logic directly."""
+
+from __future__ import annotations
+
+import asyncio
+import sys
+from collections.abc import AsyncIterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import pytest
+import pytest_lsp
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from lsprotocol import types
+from pygls.protocol import default_converter
+from pytest_lsp import ClientServerConfig, LanguageClient, client_capabilities
+from pytest_lsp.client import DEFAULT_CLIENT_FEATURES, register_lsp_features
+
+from choreolang import codes, fmt, language, lsp
+from choreolang.parser import parse
+from choreolang.source import SourceFile, Span
+from tests.conftest import EXAMPLES, ROOT
+
+PUBLISH = types.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS
+FIRST_DIAGNOSTICS_S = 1.0  # opening a file shows its errors within this
+WAIT_S = 20.0  # waiting for diagnostics whose latency a test does not measure (the compile
+# stage of an error-free scenario can take a while on a loaded machine)
+
+# ---------------------------------------------------------------------------- end to end
+
+
+# Every publishDiagnostics the client receives, in order: tests wait on this list, which
+# cannot miss a notification that arrives between two waits.
+PUBLISHED: list[types.PublishDiagnosticsParams] = []
+_taken: dict[str, int] = {}  # per document: how many of its notifications tests have taken
+
+
+def _recording_client() -> LanguageClient:
+    """pytest-lsp's test client, with publishDiagnostics also appended to PUBLISHED."""
+    features = dict(DEFAULT_CLIENT_FEATURES)
+    keep = features[PUBLISH]
+
+    def publish(client: LanguageClient, params: types.PublishDiagnosticsParams) -> None:
+        PUBLISHED.append(params)
+        keep(client, params)
+
+    features[PUBLISH] = publish
+    client = LanguageClient(converter_factory=default_converter)
+    register_lsp_features(client, features)
+    return client
+
+
+@pytest_lsp.fixture(
+    scope="module",
+    config=ClientServerConfig(
+        server_command=[sys.executable, "-m", "choreolang", "lsp", "--stdio"],  # as VS Code
+        client_factory=_recording_client,
+    ),
+)
+async def client(lsp_client: LanguageClient) -> AsyncIterator[None]:
+    await lsp_client.initialize_session(
+        types.InitializeParams(
+            capabilities=client_capabilities("visual-studio-code"),
+            root_uri=ROOT.as_uri(),
+        )
+    )
+    yield
+    await lsp_client.shutdown_session()
+
+
+_counter = iter(range(1_000_000))
+
+
+def _uri() -> str:
+    """A fresh document URI per test (the server is shared by the module)."""
+    return (ROOT / "tests" / f"lsp-{next(_counter)}.choreo").as_uri()
+
+
+def _open(client: LanguageClient, uri: str, text: str, version: int = 1) -> None:
+    client.text_document_did_open(
+        types.DidOpenTextDocumentParams(
+            text_document=types.TextDocumentItem(
+                uri=uri, language_id="choreo", version=version, text=text
+            )
+        )
+    )
+
+
+def _replace(client: LanguageClient, uri: str, text: str, version: int) -> None:
+    client.text_document_did_change(
+        types.DidChangeTextDocumentParams(
+            text_document=types.VersionedTextDocumentIdentifier(uri=uri, version=version),
+            content_changes=[types.TextDocumentContentChangeWholeDocument(text=text)],
+        )
+    )
+
+
+async def _published(
+    client: LanguageClient, uri: str, timeout_s: float
+) -> types.PublishDiagnosticsParams:
+    """The next diagnostics published for `uri` (not yet taken), waiting at most `timeout_s`."""
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + timeout_s
+    while True:
+        mine = [p for p in PUBLISHED if p.uri == uri]
+        taken = _taken.get(uri, 0)
+        if len(mine) > taken:
+            _taken[uri] = taken + 1
+            return mine[taken]
+        if loop.time() > deadline:
+            raise TimeoutError(f"no diagnostics for {uri} within {timeout_s} s")
+        await asyncio.sleep(0.002)
+
+
+def _codes(params: types.PublishDiagnosticsParams) -> list[str]:
+    return [str(d.code) for d in params.diagnostics]
+
+
+def _pipeline_codes(text: str) -> list[str]:
+    """What `choreo check` reports for `text`: the server must publish the same."""
+    return [d.code for d in lsp.check_text(SourceFile("t", text)).diagnostics]
+
+
+def _rng(line: int, start: int, end: int) -> types.Range:
+    return types.Range(
+        start=types.Position(line=line, character=start),
+        end=types.Position(line=line, character=end),
+    )
+
+
+@pytest.mark.asyncio(loop_scope="module")
+async def test_opening_a_file_with_an_error_publishes_it_within_a_second(
+    client: LanguageClient,
+) -> None:
+    uri = _uri()
+    loop = asyncio.get_running_loop()
+    started = loop.time()
+    _open(client, uri, "robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0\nmvoe 1 0\n")
+    params = await _published(client, uri, FIRST_DIAGNOSTICS_S)
+    assert loop.time() - started < FIRST_DIAGNOSTICS_S
+    assert params.version == 1
+    [diagnostic] = params.diagnostics
+    assert diagnostic.code == codes.UNKNOWN_WORD.code
+    assert diagnostic.range == _rng(3, 0, 4)
+    assert diagnostic.severity == types.DiagnosticSeverity.Error
+    assert diagnostic.source == "choreo"
+    assert "did you mean `move`?" in diagnostic.message  # the hint travels with the message
+
+
+@pytest.mark.asyncio(loop_scope="module")
+async def test_ranges_count_utf16_code_units(client: LanguageClient) -> None:
+    uri = _uri()
+    # 🤖 is one character but two UTF-16 code units: `extra` starts at character 15
+    _open(client, uri, 'robots R1\nrow R1 0 0\nsay "🤖 hi" R1 extra\n')
+    [diagnostic] = (await _published(client, uri, WAIT_S)).diagnostics
+    assert diagnostic.code == codes.EXTRA_ARGUMENT.code
+    assert diagnostic.range == _rng(2, 15, 20)
+
+
+@pytest.mark.asyncio(loop_scope="module")
+async def test_a_burst_of_changes_is_checked_at_most_twice(client: LanguageClient) -> None:
+    uri = _uri()
+    valid = "robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0\n"
+    _open(client, uri, valid)
+    assert _codes(await _published(client, uri, WAIT_S)) == _pipeline_codes(valid)
+    for version, line in enumerate(["move 2 0 R", "move 2", "move"], 2):  # keystrokes
+        _replace(client, uri, f"robots R1 R2\nrow R1,R2 0 1.2\n{line}\n", version)
+    seen = [await _published(client, uri, WAIT_S)]
+    while seen[-1].version != 4:
+        seen.append(await _published(client, uri, WAIT_S))
+    # the burst's first change may be checked at once (leading edge), the rest once after it
+    assert len(seen) <= 2
+    assert [p.version for p in seen] == sorted(p.version for p in seen)
+    [diagnostic] = seen[-1].diagnostics
+    assert diagnostic.code == codes.MISSING_ARGUMENT.code
+    assert diagnostic.range == _rng(2, 4, 4)
+    _replace(client, uri, valid, 5)
+    params = await _published(client, uri, WAIT_S)
+    assert (params.version, _codes(params)) == (5, _pipeline_codes(valid))
+
+
+@pytest.mark.asyncio(loop_scope="module")
+async def test_incremental_changes_in_utf16_columns(client: LanguageClient) -> None:
+    uri = _uri()
+    text = 'robots R1\nrow R1 0 0\nsay "🤖" R1\n'
+    _open(client, uri, text)
+    assert _codes(await _published(client, uri, WAIT_S)) == _pipeline_codes(text)
+    client.text_document_did_change(  # `R1` after the emoji is at UTF-16 columns 9..11
+        types.DidChangeTextDocumentParams(
+            text_document=types.VersionedTextDocumentIdentifier(uri=uri, version=2),
+            content_changes=[
+                types.TextDocumentContentChangePartial(range=_rng(2, 9, 11), text="R1 extra")
+            ],
+        )
+    )
+    params = await _published(client, uri, WAIT_S)
+    [diagnostic] = params.diagnostics
+    assert diagnostic.code == codes.EXTRA_ARGUMENT.code
+    assert diagnostic.range == _rng(2, 12, 17)
+
+
+@pytest.mark.asyncio(loop_scope="module")
+async def test_show_structure_errors_are_published_too(client: LanguageClient) -> None:
+    uri = _uri()
+    _open(client, uri, "robots R1 R2\nmove 2 0\n")
+    [diagnostic] = (await _published(client, uri, WAIT_S)).diagnostics
+    assert diagnostic.code == codes.FIRST_NOT_FORMATION.code
+
+
+SHOW = """robots R1 R2:husky R3
+groups
+left R1 R3
+right R2
+start
+square R1,R2;R3,R1 1 1
+move 2 0
+"""
+
+
+async def _completion_labels(client: LanguageClient, uri: str, line: int, column: int) -> set[str]:
+    result = await client.text_document_completion_async(
+        types.CompletionParams(
+            text_document=types.TextDocumentIdentifier(uri=uri),
+            position=types.Position(line=line, character=column),
+        )
+    )
+    assert isinstance(result, types.CompletionList)
+    return {item.label for item in result.items}
+
+
+@pytest.mark.asyncio(loop_scope="module")
+async def test_completion_offers_the_defined_roles(client: LanguageClient) -> None:
+    uri = _uri()
+    # the user is typing an arrangement: the document does not parse at the moment
+    _open(client, uri, SHOW + "row R1,")
+    labels = await _completion_labels(client, uri, 7, len("row R1,"))
+    assert labels == {"R1", "R2", "R3"}
+
+
+@pytest.mark.asyncio(loop_scope="module")
+async def test_completion_offers_groups_after_the_numbers(client: LanguageClient) -> None:
+    uri = _uri()
+    _open(client, uri, SHOW + "move 2 0 ")
+    assert await _completion_labels(client, uri, 7, len("move 2 0 ")) == {"left", "right"}
+    assert await _completion_labels(client, uri, 7, len("move 2")) == set()  # a number
+
+
+@pytest.mark.asyncio(loop_scope="module")
+async def test_completion_offers_keywords_at_the_start_of_a_line(client: LanguageClient) -> None:
+    uri = _uri()
+    _open(client, uri, SHOW + "mo")
+    labels = await _completion_labels(client, uri, 7, 2)
+    assert labels == language.SHAPES | language.INSTRUCTIONS
+
+
+@pytest.mark.asyncio(loop_scope="module")
+async def test_hover_returns_the_reference_text(client: LanguageClient) -> None:
+    uri = _uri()
+    _open(client, uri, SHOW)
+    for line, column, keyword in [(6, 1, "move"), (5, 3, "square")]:
+        hover = await client.text_document_hover_async(
+            types.HoverParams(
+                text_document=types.TextDocumentIdentifier(uri=uri),
+                position=types.Position(line=line, character=column),
+            )
+        )
+        assert hover is not None
+        assert isinstance(hover.contents, types.MarkupContent)
+        assert hover.contents.kind == types.MarkupKind.Markdown
+        assert language.BY_WORD[keyword].signature in hover.contents.value
+        assert language.BY_WORD[keyword].summary in hover.contents.value
+
+
+@pytest.mark.asyncio(loop_scope="module")
+async def test_go_to_definition_of_roles_and_groups(client: LanguageClient) -> None:
+    uri = _uri()
+    _open(client, uri, SHOW + "move 1 0 left\n")
+    for (line, column), expected in [((5, 14), _rng(0, 19, 21)), ((7, 10), _rng(2, 0, 4))]:
+        location = await client.text_document_definition_async(
+            types.DefinitionParams(
+                text_document=types.TextDocumentIdentifier(uri=uri),
+                position=types.Position(line=line, character=column),
+            )
+        )
+        assert isinstance(location, types.Location)
+        assert (location.uri, location.range) == (uri, expected)
+
+
+@pytest.mark.asyncio(loop_scope="module")
+async def test_the_outline_lists_the_formation_changes(client: LanguageClient) -> None:
+    uri = _uri()
+    _open(client, uri, (EXAMPLES / "six-split-merge.choreo").read_text(encoding="utf-8"))
+    result = await client.text_document_document_symbol_async(
+        types.DocumentSymbolParams(text_document=types.TextDocumentIdentifier(uri=uri))
+    )
+    await _published(client, uri, WAIT_S)  # let its check finish before the next test
+    assert result is not None
+    names = [s.name for s in result]
+    assert names == [
+        "robots",
+        "groups",
+        "grid R1,R2,R3;R4,R5,R6 2.0 1.5",
+        "column R1;R4 2.0 0 + column R2;R5 2.0 0 + column R3;R6 2.0 0",
+        "grid R1,R2,R3;R4,R5,R6 2.0 1.5",
+    ]
+    split = result[3]
+    assert isinstance(split, types.DocumentSymbol) and split.children is not None
+    assert [c.name for c in split.children][3:5] == ["newVL", "move 1.5 30 left"]
+
+
+def _apply(text: str, edits: Sequence[types.TextEdit]) -> str:
+    """Apply LSP edits to an ASCII text (where UTF-16 columns are characters)."""
+    starts = [0]
+    for line in text.split("\n"):
+        starts.append(starts[-1] + len(line) + 1)
+
+    def offset(position: types.Position) -> int:
+        return min(starts[position.line] + position.character, len(text))
+
+    for edit in sorted(edits, key=lambda e: offset(e.range.start), reverse=True):
+        text = text[: offset(edit.range.start)] + edit.new_text + text[offset(edit.range.end) :]
+    return text
+
+
+MESSY = "robots   R1 R2\n\n\n\nrow R1,R2 0 1.2\nmove 2 0   #forward\nmove 1 0\nwait  .5\n"
+
+
+@pytest.mark.asyncio(loop_scope="module")
+async def test_formatting_returns_edits(client: LanguageClient) -> None:
+    uri = _uri()
+    _open(client, uri, MESSY)
+    edits = await client.text_document_formatting_async(
+        types.DocumentFormattingParams(
+            text_document=types.TextDocumentIdentifier(uri=uri),
+            options=types.FormattingOptions(tab_size=4, insert_spaces=True),
+        )
+    )
+    assert edits, "formatting a messy scenario returns edits"
+    assert _apply(MESSY, edits) == fmt.format_text(MESSY)
+    untouched = "row R1,R2 0 1.2\n"  # only the lines that change are edited
+    assert all(untouched not in edit.new_text for edit in edits)
+
+
+@pytest.mark.asyncio(loop_scope="module")
+async def test_formatting_a_formatted_or_broken_file_changes_nothing(
+    client: LanguageClient,
+) -> None:
+    tidy, broken = _uri(), _uri()
+    formatted = fmt.format_text(MESSY)
+    assert formatted is not None
+    _open(client, tidy, formatted)
+    _open(client, broken, MESSY + "mvoe 1 0\n")
+    for uri, expected in [(tidy, ()), (broken, None)]:
+        edits = await client.text_document_formatting_async(
+            types.DocumentFormattingParams(
+                text_document=types.TextDocumentIdentifier(uri=uri),
+                options=types.FormattingOptions(tab_size=4, insert_spaces=True),
+            )
+        )
+        assert edits == expected
+
+
+@pytest.mark.asyncio(loop_scope="module")
+async def test_broken_text_and_odd_requests_never_kill_the_server(
+    client: LanguageClient,
+) -> None:
+    uri = _uri()
+    _open(client, uri, 'robots\n"""\n\t# \x00\n,;:\ngroups\nstart\nstart\n' + "#" * 5000)
+    params = await _published(client, uri, WAIT_S)
+    assert params.diagnostics
+    doc = types.TextDocumentIdentifier(uri=uri)
+    for position in [types.Position(line=999, character=0), types.Position(line=1, character=99)]:
+        await client.text_document_hover_async(
+            types.HoverParams(text_document=doc, position=position)
+        )
+        await client.text_document_completion_async(
+            types.CompletionParams(text_document=doc, position=position)
+        )
+        await client.text_document_definition_async(
+            types.DefinitionParams(text_document=doc, position=position)
+        )
+    await client.text_document_document_symbol_async(types.DocumentSymbolParams(text_document=doc))
+    # still alive and well: the next document is checked as usual
+    good = _uri()
+    _open(client, good, "robots R1\nrow R1 0 0\nmvoe 1 0\n")
+    assert _codes(await _published(client, good, WAIT_S)) == [codes.UNKNOWN_WORD.code]
+
+
+@pytest.mark.asyncio(loop_scope="module")
+async def test_closing_a_document_clears_its_diagnostics(client: LanguageClient) -> None:
+    uri = _uri()
+    _open(client, uri, "robots R1\nmvoe\n")
+    assert (await _published(client, uri, WAIT_S)).diagnostics
+    client.text_document_did_close(
+        types.DidCloseTextDocumentParams(text_document=types.TextDocumentIdentifier(uri=uri))
+    )
+    assert (await _published(client, uri, WAIT_S)).diagnostics == ()
+
+
+# ---------------------------------------------------------------------------- positions
+
+
+@pytest.mark.parametrize(
+    ("encoding", "expected"),
+    [(lsp.UTF16, 12), (lsp.UTF8, 15), (lsp.UTF32, 11)],
+)
+def test_columns_are_counted_in_the_negotiated_encoding(encoding: str, expected: int) -> None:
+    # é is 1 UTF-16 unit and 2 UTF-8 bytes; 🤖 is 2 UTF-16 units and 4 UTF-8 bytes
+    source = SourceFile("t", 'robots R1\nsay "é🤖 R" R1\n')
+    offset = source.text.index("R1", 10)
+    position = lsp.lsp_position(source, offset, encoding)
+    assert (position.line, position.character) == (1, expected)
+    assert lsp.source_offset(source, position, encoding) == offset
+
+
+def test_positions_at_the_ends_of_the_text() -> None:
+    source = SourceFile("t", "robots R1\n")
+    end = lsp.lsp_position(source, len(source.text))
+    assert (end.line, end.character) == (1, 0)
+    assert lsp.source_offset(source, types.Position(line=0, character=99)) == len("robots R1")
+    assert lsp.source_offset(source, types.Position(line=7, character=0)) == len(source.text)
+
+
+def test_diagnostics_carry_hint_labels_and_code() -> None:
+    text = "robots R1\nrobots R2\n"
+    source = SourceFile("t", text)
+    [diagnostic] = parse(source).diagnostics
+    converted = lsp.lsp_diagnostic(source, diagnostic, "file:///t.choreo")
+    assert converted.code == codes.DUPLICATE_ROBOTS.code
+    assert converted.range == _rng(1, 0, 6)
+    assert converted.message.endswith(f"\nhint: {diagnostic.hint}")
+    assert converted.related_information is not None
+    [related] = converted.related_information
+    assert related.location.range == _rng(0, 0, 9)
+
+
+# ---------------------------------------------------------------------------- analysis
+
+
+def test_the_tolerant_program_keeps_the_real_offsets() -> None:
+    text = SHOW + "move 2 0 lef$t\nrow R1,\n"
+    source = SourceFile("t", text)
+    assert parse(source).program is None
+    program = lsp.tolerant_program(source)
+    assert program is not None
+    assert program.roles == ("R1", "R2", "R3")
+    role = program.robots.robots[2].role
+    assert source.text[role.span.start : role.span.end] == "R3"
+    assert len(program.body) == 2  # the broken lines are left out
+
+
+def _labels(text: str, program_text: str = SHOW) -> set[str]:
+    lines = (program_text + text).split("\n")
+    program = lsp.tolerant_program(SourceFile("t", program_text))
+    items = lsp.completion_items(lines, len(lines) - 1, len(lines[-1]), program)
+    return {item.label for item in items}
+
+
+@pytest.mark.parametrize(
+    ("typed", "expected"),
+    [
+        ("square R1,R2;", {"R1", "R2", "R3"}),
+        ("square R1,R2;R3,R1 ", set()),  # ROW_GAPS: numbers
+        ("circle 2 90 0.1 ", {"left", "right"}),
+        ("wait 1 ", {"left", "right"}),
+        ('say "hi" ', {"left", "right", "R1", "R2", "R3"}),
+        ('say "hi ', set()),  # inside the string
+        ("move 2 0 # ", set()),  # inside a comment
+        ("newVL ", set()),
+        ("bogus ", set()),
+    ],
+)
+def test_completion_in_context(typed: str, expected: set[str]) -> None:
+    assert _labels(typed) == expected
+
+
+def test_completion_in_the_header() -> None:
+    assert _labels("", "") == {"robots"}
+    assert _labels("robots R1:", "") == {"husky", "tradr", "sim2d"}
+    assert _labels("st", "robots R1 R2\ngroups\n") == {"start"}
+    assert _labels("g1 R", "robots R1 R2\ngroups\n") == {"R1", "R2"}
+    assert "groups" in _labels("", "robots R1 R2\n")
+    assert "groups" not in _labels("", SHOW)
+
+
+def test_hover_names_roles_groups_and_models() -> None:
+    source = SourceFile("t", SHOW + "move 1 0 left\n")
+    program = parse(source).program
+
+    def hover(word: str, start: int = 0) -> str | None:
+        return lsp.hover_markdown(source, source.text.index(word, start) + 1, program)
+
+    assert hover("R2") == "**role** `R2`: robot model `husky`; in group `right`"
+    assert hover("left", len(SHOW)) == "**group** `left`: `R1`, `R3`"
+    text = hover("husky")
+    assert text is not None and "v_max 1.0 m/s" in text
+    assert lsp.hover_markdown(source, source.text.index("2 0"), program) is None  # a number
+
+
+def test_a_failing_handler_answers_its_default_and_logs() -> None:
+    logged: list[Any] = []
+
+    class Server:
+        def window_log_message(self, params: types.LogMessageParams) -> None:
+            logged.append(params)
+
+    @lsp._guarded("default")
+    def broken(ls: Any, params: Any) -> str:
+        raise RuntimeError("boom")
+
+    assert broken(Server(), None) == "default"
+    [message] = logged
+    assert "broken failed: RuntimeError: boom" in message.message
+
+
+def test_an_internal_error_becomes_an_e001(monkeypatch: pytest.MonkeyPatch) -> None:
+    def explode(source: SourceFile) -> Any:
+        raise ZeroDivisionError("deep inside")
+
+    monkeypatch.setattr(lsp, "check_source", explode)
+    result = lsp.check_text(SourceFile("t", "robots R1\n"))
+    [diagnostic] = result.diagnostics
+    assert diagnostic.code == codes.INTERNAL_ERROR.code
+    assert diagnostic.span == Span(0, 0)
+
+
+def test_the_examples_have_an_outline() -> None:
+    for path in sorted(Path(EXAMPLES).glob("*.choreo")):
+        source = SourceFile(path.name, path.read_text(encoding="utf-8"))
+        program = lsp.tolerant_program(source)
+        assert program is not None, path.name
+        symbols = lsp.document_symbols(source, program)
+        assert symbols[0].name == "robots"
+        formation_changes = [s for s in symbols if s.kind == types.SymbolKind.Struct]
+        assert formation_changes, path.name
+
+
+_PIECES = [
+    "robots ",
+    "groups",
+    "start",
+    "square ",
+    "row ",
+    "move ",
+    "say ",
+    "newVL",
+    "R1",
+    "R2:husky",
+    "g1",
+    "1.5",
+    "-30",
+    ",",
+    ";",
+    ":",
+    '"',
+    "#",
+    " ",
+    "  ",
+    "\n",
+    "\t",
+    "é",
+    "🤖",
+    "\r\n",
+]
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.sampled_from(_PIECES), max_size=40))
+def test_no_feature_raises_on_any_text(pieces: list[str]) -> None:
+    source = SourceFile("t", "".join(pieces))
+    program = lsp.tolerant_program(source)
+    lines = [*source.lines, ""]
+    for line_index, line in enumerate(lines):
+        for column in range(len(line) + 1):
+            lsp.completion_items(lines, line_index, column, program)
+    for offset in range(len(source.text) + 1):
+        lsp.hover_markdown(source, offset, program)
+        position = lsp.lsp_position(source, offset)
+        if source.text[offset - 1 : offset + 1] != "\r\n":  # inside a line break: no column
+            assert lsp.source_offset(source, position) == offset
+        if program is not None:
+            lsp.definition_span(source, offset, program)
+    if program is not None:
+        lsp.document_symbols(source, program)
+    lsp.formatting_edits(source)
