@@ -33,7 +33,7 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Deque, Optional, Protocol, Tuple
 
-from .geometry import Pose, compose, relative, to_frame
+from .geometry import Pose, arc, compose, relative, to_frame
 from .plan_types import RobotSpec
 
 CONTROLLERS = ("tracking", "thesis")
@@ -76,7 +76,10 @@ class Limits:
 class Reference:
     """What the slot does: its pose in the robot's world frame at the instant of the robot's
     pose measurement, and its forward speed and turn rate for feed-forward (taken half a
-    control period ahead, the middle of the interval over which the command will be held)."""
+    control period ahead, the middle of the interval over which the command will be held).
+    With a known actuator lag `RobotRuntime` passes the slot one lag ahead and the
+    feed-forward one lag plus half a period ahead, together with the pose predicted one lag
+    ahead (`LagPredictor`)."""
 
     pose: Pose
     v_m_s: float
@@ -289,6 +292,80 @@ class TrackingController:
             cmd = rate_limit(cmd, previous, self.limits, 0.1)
         self._last_t_s = t_s
         return cmd
+
+
+class LagPredictor:
+    """Where the robot will be once the commands already sent have taken effect: a model of a
+    first-order actuator lag of time constant `lag_s` (the executed velocity x follows the
+    command u as ẋ = (u − x) / lag_s), fed with every command sent, and a prediction of the
+    pose `lag_s` ahead under that model.
+
+    Why: with a lag the robot does now what was commanded about `lag_s` ago, so a controller
+    comparing the measured pose with the slot now reacts to an error that its own recent
+    commands are already correcting, and overshoots. Comparing the pose predicted `lag_s`
+    ahead (the commands in flight played out, the last one held) with the slot at that instant
+    is a Smith predictor for the lag: at steady state the predicted and the measured pose
+    coincide with their slots, so looking ahead does not make the robot lead its slot.
+    With `lag_s` = 0 nothing is modelled and `predict` returns the pose unchanged.
+    """
+
+    SUBSTEPS = 5
+    """Arc sub-steps over the prediction horizon (the velocity changes along it)."""
+
+    def __init__(self, lag_s: float) -> None:
+        if not (math.isfinite(lag_s) and lag_s >= 0.0):
+            raise ValueError("actuator lag must be a finite number ≥ 0 s, got {!r}".format(lag_s))
+        self.lag_s = float(lag_s)
+        self.executed = STOP
+        """The modelled executed velocity at the time of the last `advance`."""
+        self._command = STOP
+        self._t_s: Optional[float] = None
+
+    def reset(self) -> None:
+        """Forget the modelled state (after a pause, an error, a reset: the robot stood)."""
+        self.executed = STOP
+        self._command = STOP
+        self._t_s = None
+
+    def advance(self, t_s: float) -> VelocityCommand:
+        """Play the command in force until `t_s`; the modelled executed velocity then."""
+        if self._t_s is not None and self.lag_s > 0.0 and t_s > self._t_s:
+            keep = math.exp(-(t_s - self._t_s) / self.lag_s)
+            u, x = self._command, self.executed
+            self.executed = VelocityCommand(
+                u.v_m_s + (x.v_m_s - u.v_m_s) * keep,
+                u.omega_rad_s + (x.omega_rad_s - u.omega_rad_s) * keep,
+            )
+        elif self.lag_s <= 0.0:
+            self.executed = self._command
+        if self._t_s is None or t_s > self._t_s:
+            self._t_s = t_s
+        return self.executed
+
+    def sent(self, t_s: float, command: VelocityCommand) -> None:
+        """`command` was sent at `t_s` (after the stop flags: what the actuators really got)."""
+        if self.lag_s > 0.0:
+            self.advance(t_s)
+        else:
+            self.executed = command  # no lag: executed at once (and nothing to integrate)
+        self._command = command
+
+    def predict(self, pose: Pose) -> Pose:
+        """`pose` carried `lag_s` ahead by the modelled executed velocity relaxing towards the
+        last command sent."""
+        tau = self.lag_s
+        if tau <= 0.0:
+            return pose
+        u, x0 = self._command, self.executed
+        h = tau / self.SUBSTEPS
+        out = pose
+        for k in range(self.SUBSTEPS):
+            # The mean velocity over the sub-step, exactly: u + (x0 − u)·mean of e^(−s/τ).
+            mean = tau * (math.exp(-k * h / tau) - math.exp(-(k + 1) * h / tau)) / h
+            v = u.v_m_s + (x0.v_m_s - u.v_m_s) * mean
+            w = u.omega_rad_s + (x0.omega_rad_s - u.omega_rad_s) * mean
+            out = compose(out, arc(v * h, w * h))
+        return out
 
 
 class Follower(Protocol):

@@ -67,6 +67,15 @@ def to_frame(pose: Pose, x_m: float, y_m: float) -> Tuple[float, float]:
     return (c * dx + s * dy, -s * dx + c * dy)
 
 
+def arc(distance_m: float, turn_rad: float) -> Pose:
+    """The pose change of a unicycle that drives `distance_m` while turning by `turn_rad` at
+    constant rates (a circular arc; a straight line when the turn is zero)."""
+    if abs(turn_rad) < 1e-9:
+        return (distance_m, 0.5 * distance_m * turn_rad, turn_rad)
+    r = distance_m / turn_rad
+    return (r * math.sin(turn_rad), r * (1.0 - math.cos(turn_rad)), turn_rad)
+
+
 def transform_points(pose: Pose, points_xy: NDArray[Any]) -> NDArray[Any]:
     """Points (N, 2) given in frame `pose`, expressed in its parent frame; keeps the dtype."""
     px, py, th = pose

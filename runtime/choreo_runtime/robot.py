@@ -58,6 +58,7 @@ if TYPE_CHECKING:
 from .control import (
     STOP,
     Follower,
+    LagPredictor,
     Limits,
     Reference,
     ThesisConfig,
@@ -174,6 +175,11 @@ class RuntimeConfig:
 
     control_period_s: float = 0.1
     """The nominal step period; feed-forward looks half of it ahead."""
+    actuator_lag_s: float = 0.0
+    """Time constant (s) of the robot's first-order actuator lag, as far as it is known; 0:
+    the drive executes commands at once. With a lag the follower compares the pose predicted
+    this far ahead from the commands already sent with the slot this far ahead, and takes the
+    feed-forward this far (plus half a period) ahead — see `control.LagPredictor`."""
     state_period_s: float = 0.1
     """State broadcast period (10 Hz)."""
     plan_origin_tolerance_m: float = 0.3
@@ -286,6 +292,7 @@ class RobotRuntime:
         )
         self.watchdog = Watchdog(cfg.lidar_timeout_s, cfg.max_pose_failures, cfg.pose_timeout_s)
         self.announcer = Announcer(cfg.beep_period_s)
+        self.lag = LagPredictor(self.config.actuator_lag_s)
         self.history = PoseHistory()
         self.clock = PlanClock()
         self.sync = self._new_sync()
@@ -303,6 +310,16 @@ class RobotRuntime:
         self._events_done_to: Optional[float] = None
         half_l, half_w = 0.5 * self.spec.length_m, 0.5 * self.spec.width_m
         self._half_diagonal_m = math.hypot(half_l, half_w)
+        # Teammates reported (in the plan frame) farther than this cannot reach the crop
+        # square: their slots need no evaluation (a large fleet has many of them). The 1 m
+        # covers the age of the report and the difference between two robots' anchors.
+        reach = cfg.crop_half_size_m * math.sqrt(2.0) + 1.0
+        self._mate_reach: Dict[str, Tuple[float, float, float]] = {}
+        """role → (length_m, width_m, squared reach distance)."""
+        for mate in plan.roles:
+            spec = plan.robots[mate]
+            far = reach + 0.5 * math.hypot(spec.length_m, spec.width_m)
+            self._mate_reach[mate] = (spec.length_m, spec.width_m, far * far)
 
     def _new_sync(self) -> StartSync:
         return StartSync(self.role, self.plan.roles, self.plan.digest, self.config.sync)
@@ -346,7 +363,7 @@ class RobotRuntime:
             points_xyz,
             pose_then,
             pose_now,
-            self._teammate_footprints(stamp, t_arrival),
+            self._teammate_footprints(stamp, t_arrival, pose_then),
         )
         self.last_report = report
         return report
@@ -407,6 +424,7 @@ class RobotRuntime:
         self.watchdog.reset(t)
         self.safety.clear()
         self.follower.reset()
+        self.lag.reset()
         self._reason = None
         if self.clock.start_s is not None:
             self.mode = Mode.PAUSED
@@ -491,34 +509,34 @@ class RobotRuntime:
         displacement = math.hypot(dx, dy) + self._half_diagonal_m * abs(dth)
         return displacement <= self.config.on_plan_tolerance_m
 
-    def _teammate_footprints(self, stamp: float, t_arrival: float) -> List[TeammateFootprint]:
-        """Planned footprints at `stamp` of the teammates that report being on plan."""
-        if self.anchor is None:
+    def _teammate_footprints(
+        self, stamp: float, t_arrival: float, here: Optional[Pose]
+    ) -> List[TeammateFootprint]:
+        """Planned footprints at `stamp` of the teammates that report being on plan; `here`
+        is our pose at the stamp. Runs once per scan for every teammate, so it is lean: each
+        teammate's slot is evaluated once (`Plan.slot_pose`), and teammates whose broadcast
+        places them out of reach are not evaluated at all."""
+        if self.anchor is None or not self._teammates:
             return []
         plan_time = self.plan_time(stamp)
         if plan_time is None:
             return []
-        cfg = self.config.safety
-        timeout = cfg.teammate_state_timeout_s
-        here = self.history.at(stamp)
-        # Teammates reported (in the plan frame) farther than this cannot reach the crop
-        # square: skip evaluating their slots (a large fleet has many of them). The 1 m covers
-        # the age of the report and the difference between two robots' anchors.
-        reach = cfg.crop_half_size_m * math.sqrt(2.0) + 1.0
-        here_plan = None if here is None else relative(self.anchor, here)
+        anchor = self.anchor
+        pt = min(max(plan_time, 0.0), self.plan.duration)
+        oldest = t_arrival - self.config.safety.teammate_state_timeout_s
+        here_plan = None if here is None else relative(anchor, here)
         out = []
         for role, state in self._teammates.items():
-            if not state.on_plan or state.t_s < t_arrival - timeout:
+            if not state.on_plan or state.t_s < oldest:
                 continue
-            spec = self.plan.robots[role]
-            if here_plan is not None and state.plan_pose is not None:
-                far = reach + 0.5 * math.hypot(spec.length_m, spec.width_m)
-                px, py = state.plan_pose[0] - here_plan[0], state.plan_pose[1] - here_plan[1]
-                if px * px + py * py > far * far:
+            length_m, width_m, far_sq = self._mate_reach[role]
+            plan_pose = state.plan_pose
+            if here_plan is not None and plan_pose is not None:
+                px, py = plan_pose[0] - here_plan[0], plan_pose[1] - here_plan[1]
+                if px * px + py * py > far_sq:
                     continue
-            pose = self.slot_world(plan_time, role)
-            if pose is not None:
-                out.append(TeammateFootprint(role, pose, spec.length_m, spec.width_m))
+            pose = compose(anchor, self.plan.slot_pose(role, pt))
+            out.append(TeammateFootprint(role, pose, length_m, width_m))
         return out
 
     # --- the control step -----------------------------------------------------------------
@@ -545,14 +563,14 @@ class RobotRuntime:
             slot = self.slot_world(self.plan_time(pose_t) or 0.0)
         desired = STOP
         if self.mode == Mode.RUNNING and pose is not None and slot is not None:
-            desired = self._follow(t, pose, slot)
+            desired = self._follow(t, pose_t, pose, slot)
 
         safety_state = SafetyState()
         if pose is not None:
             v_meas = self.history.speed(pose_t) or 0.0
             last_v = self._last_command.v_m_s
             safety_state = self.safety.assess(
-                pose, last_v if abs(last_v) >= abs(v_meas) else v_meas
+                pose, last_v if abs(last_v) >= abs(v_meas) else v_meas, t
             )
         command, blocked = gate(desired, safety_state)
         if self.mode != Mode.RUNNING:
@@ -562,6 +580,7 @@ class RobotRuntime:
         events.extend(self.announcer.update(t, blocked))
         events.extend(self._plan_events(t))
         self._last_command = command
+        self.lag.sent(t, command)
 
         state = None
         due = (
@@ -633,15 +652,28 @@ class RobotRuntime:
         assert pose is not None  # a robot never proposes without a pose
         return compose(pose, inverse(self.spec.start_pose))
 
-    def _follow(self, t: float, pose: Pose, slot: Pose) -> VelocityCommand:
-        """The follower's command towards `slot` (the slot at the pose's time)."""
+    def _follow(self, t: float, pose_t: float, pose: Pose, slot: Pose) -> VelocityCommand:
+        """The follower's command towards `slot` (the slot at the pose's time, `pose_t`)."""
         pt_now = self.clock.time_at(t)
-        preview = pt_now + (0.5 * self.config.control_period_s if self.clock.running else 0.0)
-        preview = min(max(preview, 0.0), self.plan.duration)
-        v_r, w_r = self.plan.slot_twist(self.role, preview)
         force = (0.0, 0.0)
         if self.follower.name == "thesis":
-            force = self.safety.force(pose)
+            force = self.safety.force(pose)  # the obstacles push where the robot is
+        ahead = 0.0
+        # The thesis follower stays the thesis's: a baseline without lag compensation.
+        lag = self.lag.lag_s if self.clock.running and self.follower.name == "tracking" else 0.0
+        if lag > 0.0:
+            # What is commanded now shows about `lag` later: compare where the commands in
+            # flight will have taken the robot with where its slot will be then.
+            self.lag.advance(t)
+            pose = self.lag.predict(pose)
+            ahead = lag
+            lagged = self.slot_world(self.clock.time_at(pose_t) + lag)
+            assert lagged is not None  # the plan is anchored: `slot` exists
+            slot = lagged
+        if self.clock.running:
+            ahead += 0.5 * self.config.control_period_s
+        preview = min(max(pt_now + ahead, 0.0), self.plan.duration)
+        v_r, w_r = self.plan.slot_twist(self.role, preview)
         return self.follower.command(t, pose, Reference(slot, v_r, w_r), self._last_command, force)
 
     def _plan_events(self, t: float) -> List[RuntimeEvent]:

@@ -23,6 +23,8 @@ Obstacle detection (thesis §5.2), per cloud, all numpy over the whole cloud:
    that stopped is behind its slot and will speed up to catch up, and with a release at the
    standstill distance it would creep towards the obstacle in stop-and-go steps.
    `stop_front` blocks forward motion only: reversing away stays possible (and vice versa).
+   Optionally (`person_speed_m_s` > 0) the lanes widen by that speed × the cloud's age, for
+   people who walked towards the robot since the scan; off by default (see the field).
 
 When a stop actually holds the robot back, the `Announcer` says "Obstacle is too close, I have
 to stop" and then beeps every 3 s until the way is clear. The `Watchdog` turns three
@@ -78,7 +80,15 @@ class SafetyConfig:
     """Stop distance at standstill, from the front bumper (thesis: 55 cm)."""
     stop_distance_rear_m: float = 0.55
     side_margin_m: float = 0.15
-    """How far beyond the robot's sides the stop lanes reach."""
+    """How far beyond the robot's sides the stop lanes reach (for a cloud of age 0)."""
+    person_speed_m_s: float = 0.0
+    """Speed assumed for a person walking towards the robot's side: the lanes are widened by
+    this speed × the cloud's age, so that someone who stepped towards the robot since the
+    scan was taken (0.36 m in a 0.3 s LIDAR lag at 1.2 m/s) is still inside them. Default 0:
+    lanes of fixed width (the thesis's). Not on by default because a formation then stops
+    for itself: a robot held back by an obstacle falls off its plan, its side-by-side
+    teammate is no longer masked and lies inside the widened lane, so it stops as well, and
+    the two hold each other back for good (measured on the spectator-crossing world)."""
     reaction_time_s: float = 0.2
     """Latency left after the lag correction: one scan interval plus one control period."""
     brake_decel_m_s2: Optional[float] = None
@@ -143,6 +153,8 @@ class SafetyState:
     nearest_rear_m: float = math.inf
     front_limit_m: float = 0.0
     rear_limit_m: float = 0.0
+    side_margin_m: float = 0.0
+    """How far beyond the robot's sides the lanes reached (widened for the cloud's age)."""
 
     @property
     def label(self) -> str:
@@ -230,31 +242,42 @@ def mask_teammates(
     crop_half_size_m: float,
 ) -> NDArray[Any]:
     """`points_xy` (base_link at the stamp) without those inside any teammate's footprint
-    grown by `margin_m`."""
+    grown by `margin_m`.
+
+    All teammates at once: one matrix product takes every point into every teammate's frame
+    ((2K, M): a row of along-track and one of lateral offsets per teammate), and a point is
+    masked when, for some teammate, the larger of |along| − half length and |lateral| − half
+    width is ≤ 0. A handful of numpy calls whatever the number of teammates: per teammate,
+    the calls would cost more than the arithmetic on a few thousand points.
+    """
     if not teammates or len(points_xy) == 0:
         return points_xy
-    keep: Optional[NDArray[np.bool_]] = None
-    x = points_xy[:, 0]
-    y = points_xy[:, 1]
     reach = crop_half_size_m * math.sqrt(2.0)
+    rows: List[Tuple[float, float]] = []
+    offsets: List[float] = []
+    limits: List[float] = []
     for mate in teammates:
         tx, ty, tth = relative(pose_at_stamp, mate.pose)
         half_l = 0.5 * mate.length_m + margin_m
         half_w = 0.5 * mate.width_m + margin_m
         if math.hypot(tx, ty) > reach + math.hypot(half_l, half_w):
             continue  # entirely outside the crop square
-        c, s = np.float32(math.cos(tth)), np.float32(math.sin(tth))
-        dx = x - np.float32(tx)
-        dy = y - np.float32(ty)
-        inside = np.abs(c * dx + s * dy) <= half_l
-        inside &= np.abs(c * dy - s * dx) <= half_w
-        if keep is None:
-            keep = ~inside
-        else:
-            keep &= ~inside
-    if keep is None:
+        c, s = math.cos(tth), math.sin(tth)
+        rows += [(c, s), (-s, c)]
+        offsets += [-(c * tx + s * ty), s * tx - c * ty]
+        limits += [half_l, half_w]
+    if not rows:
         return points_xy
-    kept: NDArray[Any] = points_xy[keep]
+    dtype = points_xy.dtype
+    frame = np.array(rows, dtype=dtype)
+    uv = frame @ points_xy.T  # (2K, M)
+    uv += np.array(offsets, dtype=dtype)[:, None]
+    np.abs(uv, out=uv)
+    # a − b ≤ 0 exactly when a ≤ b in IEEE arithmetic, so this is the plain box test.
+    uv -= np.array(limits, dtype=dtype)[:, None]
+    outside = np.maximum(uv[0::2], uv[1::2]).min(axis=0) > 0.0
+    # compress: a third of the time of boolean indexing on rows of a small (M, 2) array.
+    kept: NDArray[Any] = np.compress(outside, points_xy, axis=0)
     return kept
 
 
@@ -379,7 +402,7 @@ class SafetyMonitor:
             stamp_s, arrival_s, pose_at_stamp, kept, n_input, len(cropped) - len(kept)
         )
         points_now = self.points_at(pose_now)
-        state = self._decide(points_now, self._speed_m_s)
+        state = self._decide(points_now, self._speed_m_s, arrival_s - stamp_s)
         return ObstacleReport(
             stamp_s, arrival_s, state, points_now, n_input, len(cropped) - len(kept)
         )
@@ -396,22 +419,37 @@ class SafetyMonitor:
             return cloud.points_xy
         return transform_points(shift, cloud.points_xy)
 
-    def assess(self, pose_now: Optional[Pose], v_now_m_s: float) -> SafetyState:
+    def assess(
+        self, pose_now: Optional[Pose], v_now_m_s: float, t_s: Optional[float] = None
+    ) -> SafetyState:
         """Update and return the stop flags for a robot at `pose_now` moving at `v_now_m_s`
-        (signed, m/s: the larger in magnitude of commanded and measured speed)."""
+        (signed, m/s: the larger in magnitude of commanded and measured speed) at time `t_s`
+        (robot clock; None: the cloud's age at arrival is used to widen the lanes)."""
         self._speed_m_s = v_now_m_s
-        return self._decide(self.points_at(pose_now), v_now_m_s)
+        cloud = self.cloud
+        age_s = 0.0
+        if cloud is not None:
+            age_s = (t_s if t_s is not None else cloud.arrival_s) - cloud.stamp_s
+        return self._decide(self.points_at(pose_now), v_now_m_s, age_s)
 
-    def _decide(self, points_now: NDArray[Any], v_m_s: float) -> SafetyState:
+    def side_margin(self, age_s: float) -> float:
+        """How far beyond the robot's sides the lanes reach for a cloud `age_s` old."""
         cfg = self.config
-        front_m, rear_m = lane_distances(points_now, self.length_m, self.width_m, cfg.side_margin_m)
+        return cfg.side_margin_m + cfg.person_speed_m_s * max(age_s, 0.0)
+
+    def _decide(self, points_now: NDArray[Any], v_m_s: float, age_s: float) -> SafetyState:
+        cfg = self.config
+        side_m = self.side_margin(age_s)
+        front_m, rear_m = lane_distances(points_now, self.length_m, self.width_m, side_m)
         front_limit = self.limit_front(max(v_m_s, 0.0))
         rear_limit = self.limit_rear(max(-v_m_s, 0.0))
         release_front = self.limit_front(self.v_max_m_s) + cfg.release_margin_m
         release_rear = self.limit_rear(self.v_max_m_s) + cfg.release_margin_m
         stop_front = self._latch(self.state.stop_front, front_m, front_limit, release_front)
         stop_rear = self._latch(self.state.stop_rear, rear_m, rear_limit, release_rear)
-        self.state = SafetyState(stop_front, stop_rear, front_m, rear_m, front_limit, rear_limit)
+        self.state = SafetyState(
+            stop_front, stop_rear, front_m, rear_m, front_limit, rear_limit, side_m
+        )
         return self.state
 
     @staticmethod

@@ -7,6 +7,7 @@ import math
 import pytest
 from choreo_runtime.control import (
     STOP,
+    LagPredictor,
     Limits,
     Reference,
     ThesisFollower,
@@ -216,3 +217,45 @@ def test_tracking_saturates_a_far_slot_at_v_max():
 def test_make_controller_rejects_an_unknown_name():
     with pytest.raises(ValueError, match="unknown controller 'pid'"):
         make_controller("pid", SIM2D)
+
+
+# --- actuator lag ---------------------------------------------------------------------------
+
+
+def test_without_a_lag_the_prediction_is_the_pose_itself():
+    lag = LagPredictor(0.0)
+    lag.sent(0.0, VelocityCommand(0.7, 0.3))
+    assert lag.predict((1.0, 2.0, 0.5)) == (1.0, 2.0, 0.5)
+    assert lag.advance(0.1) == VelocityCommand(0.7, 0.3)
+
+
+def test_the_lag_model_relaxes_towards_the_command_sent():
+    lag = LagPredictor(0.3)
+    lag.sent(0.0, VelocityCommand(1.0, -2.0))
+    executed = lag.advance(0.3)  # one time constant later: 1 − 1/e of the way
+    assert executed.v_m_s == pytest.approx(1.0 - math.exp(-1.0))
+    assert executed.omega_rad_s == pytest.approx(-2.0 * (1.0 - math.exp(-1.0)))
+
+
+def test_a_robot_at_rest_just_told_to_go_is_predicted_tau_over_e_ahead():
+    # ∫₀^τ (1 − e^(−s/τ)) ds = τ/e: 0.110 m at 1 m/s and τ = 0.3 s, straight ahead.
+    lag = LagPredictor(0.3)
+    lag.sent(0.0, VelocityCommand(1.0, 0.0))
+    x, y, theta = lag.predict((1.0, 0.0, math.pi / 2))
+    assert (x, y, theta) == pytest.approx((1.0, 0.3 / math.e, math.pi / 2))
+
+
+def test_at_steady_speed_on_an_arc_the_prediction_is_the_arc_driven_in_tau():
+    lag = LagPredictor(0.3)
+    lag.sent(0.0, VelocityCommand(0.5, 0.5))
+    lag.sent(100.0, VelocityCommand(0.5, 0.5))  # long enough: executed = commanded
+    x, y, theta = lag.predict((0.0, 0.0, 0.0))
+    turn = 0.5 * 0.3
+    assert theta == pytest.approx(turn)
+    assert (x, y) == pytest.approx((math.sin(turn), 1.0 - math.cos(turn)))  # radius 1 m
+
+
+def test_a_negative_or_non_finite_lag_is_refused():
+    for bad in (-0.1, math.nan, math.inf):
+        with pytest.raises(ValueError, match="actuator lag must be"):
+            LagPredictor(bad)

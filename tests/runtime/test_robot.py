@@ -97,6 +97,28 @@ def test_the_tracking_controller_recovers_from_a_bad_start_through_the_runtime()
     assert errors[-1][0] < 0.01 and errors[-1][1] < math.radians(0.5)
 
 
+def lagging_corner_run(told_lag_s: float) -> list:
+    """R1 through the corner plan on a drive with a 0.3 s actuator lag; its slot errors."""
+    plan = corner_plan({"R1": (0.5, 0.0)})
+    world = World(actuator_lag_s=0.3)
+    runtime = RobotRuntime(plan, "R1", config=RuntimeConfig(actuator_lag_s=told_lag_s))
+    robot = world.add(runtime, plan.robots["R1"].start_pose)
+    world.run_until_started()
+    errors = []
+    while world.t < runtime.sync.start_s + plan.duration:
+        world.tick()
+        errors.append(slot_error(runtime, world.t, robot.body.pose)[0])
+    return errors
+
+
+def test_a_runtime_told_its_actuator_lag_keeps_to_its_slot_through_a_corner():
+    unaware = lagging_corner_run(0.0)
+    aware = lagging_corner_run(0.3)
+    assert max(unaware) > 0.12  # the lag alone costs this much (measured 0.16 m)
+    assert max(aware) < 0.05  # predicting the pose over the lag: measured 0.035 m
+    assert aware[-1] < 0.01
+
+
 def test_with_a_plan_origin_a_robot_off_its_start_slot_refuses_and_says_how_far():
     plan = straight_plan()
     origin = (10.0, 5.0, math.pi / 2)

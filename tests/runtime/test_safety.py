@@ -107,6 +107,24 @@ def test_points_beside_the_lane_or_beyond_the_stop_distance_do_not_stop():
     assert not state.stop_front and not state.stop_rear
 
 
+def test_the_lanes_widen_by_a_persons_walk_over_the_clouds_age():
+    # 0.25 m beyond the side and 0.2 m ahead of the bumper: outside a fresh cloud's lane
+    # (0.15 m), inside that of a cloud 0.3 s old (0.15 + 1.2 · 0.3 = 0.51 m): she may have
+    # walked 0.36 m towards the robot since the scan.
+    beside = cloud((HALF + 0.2, WIDTH / 2 + 0.25, 0.5))
+    origin = (0.0, 0.0, 0.0)
+    m = monitor(person_speed_m_s=1.2)
+    m.process_cloud(0.0, 0.0, beside, origin, origin)
+    fresh = m.assess(origin, 0.0, t_s=0.0)
+    assert not fresh.stop_front and fresh.side_margin_m == pytest.approx(0.15)
+    old = m.assess(origin, 0.0, t_s=0.3)
+    assert old.stop_front and old.side_margin_m == pytest.approx(0.51)
+    assert m.process_cloud(0.4, 0.1, beside, origin, origin).stop_front  # age at arrival
+    fixed = monitor()  # the default: lanes of fixed width
+    fixed.process_cloud(0.3, 0.0, beside, origin, origin)
+    assert not fixed.assess(origin, 0.0, t_s=0.3).stop_front
+
+
 def test_the_stop_distance_grows_with_speed():
     # 0.55 m + 0.7 m/s · 0.2 s + 0.7² / (2 · 1 m/s²) = 0.935 m
     assert stop_distance(0.55, 0.7, 0.2, 1.0) == pytest.approx(0.935)
