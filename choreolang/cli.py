@@ -6,7 +6,7 @@ import argparse
 import os
 import sys
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from choreolang import __version__
 
@@ -58,6 +58,7 @@ def _argument_parser() -> argparse.ArgumentParser:
     )
     check.add_argument("files", nargs="+", metavar="FILE", help="scenario files, or - for stdin")
     _add_output_options(check)
+    __import__("choreolang.cli_verify").cli_verify.add_check_options(check)
     check.set_defaults(handler=_run_check)
 
     demo = commands.add_parser(
@@ -67,11 +68,13 @@ def _argument_parser() -> argparse.ArgumentParser:
     )
     demo.set_defaults(handler=_run_demo)
 
-    from choreolang import cli_fmt, cli_lint, cli_lsp
+    from choreolang import cli_fmt, cli_lint, cli_lsp, cli_simulate
 
     cli_lint.add_parser(commands)
     cli_fmt.add_parser(commands)
     cli_lsp.add_parser(commands)
+    cli_simulate.add_parser(commands)
+    __import__("choreolang.cli_compile").cli_compile.add_parser(commands)
     return parser
 
 
@@ -103,14 +106,14 @@ def _read(path: str) -> bytes | None:
         return None
 
 
-def _check_one(name: str, data: bytes) -> CheckResult:
+def _check_one(name: str, data: bytes, **options: Any) -> CheckResult:
     """Check one file; an exception inside choreo becomes an E001 diagnostic, not a traceback."""
     from choreolang import codes
     from choreolang.pipeline import CheckResult, check_bytes, decode
     from choreolang.source import Span
 
     try:
-        return check_bytes(name, data)
+        return check_bytes(name, data, **options)
     except Exception as error:  # report, never crash: this is the one catch-all
         if os.environ.get("CHOREO_DEBUG"):
             raise
@@ -124,19 +127,26 @@ def _check_one(name: str, data: bytes) -> CheckResult:
 
 
 def _run_check(args: argparse.Namespace) -> int:
+    from choreolang import cli_verify
     from choreolang.render import FileReport
 
+    options = cli_verify.check_options(args)
+    if options is None:
+        return EXIT_USAGE
     reports: list[FileReport] = []
+    results: list[CheckResult] = []
     io_failed = internal = False
     for path in args.files:
         data = _read(path)
         if data is None:
             io_failed = True
             continue
-        result = _check_one("<stdin>" if path == STDIN else path, data)
+        result = _check_one("<stdin>" if path == STDIN else path, data, **options)
         internal |= any(d.code.startswith("E") for d in result.diagnostics)
         reports.append(FileReport(result.source, result.diagnostics))
+        results.append(result)
     _emit(reports, args.format, args.color, sys.stdout)
+    io_failed |= not cli_verify.write_reports(args, results)
     if io_failed or internal:
         return EXIT_USAGE
     has_errors = any(d.is_error for r in reports for d in r.diagnostics)

@@ -598,8 +598,8 @@ ZERO_SPIN = _register(
     "`spin 0`, a spin that does not turn.",
     "DEGREES is how far every member turns on the spot: positive turns left, negative "
     "right, zero not at all.",
-    _ROW2 + "move 2 0\nspin 0\nmove 2 0\n",
-    _ROW2 + "move 2 0\nspin 360\nmove 2 0\n",
+    "robots R1 R2\nrow R1,R2 0 1.6\nmove 2 0\nspin 0\nmove 2 0\n",
+    "robots R1 R2\nrow R1,R2 0 1.6\nmove 2 0\nspin 360\nmove 2 0\n",
 )
 
 # ---------------------------------------------------------------------------- check: fleet files
@@ -764,6 +764,133 @@ UNUSED_DISTANCE = _register(
     "neighbours; their value is ignored, and `0` says so.",
     "robots R1 R2\ncolumn R1;R2 1.8 1.2\nmove 2 0\n",
     "robots R1 R2\ncolumn R1;R2 1.8 0\nmove 2 0\n",
+)
+
+# ---------------------------------------------------------------------------- verify
+# The verifier (choreolang.verify) on the compiled plan: V1xx robots against robots, V2xx the
+# arena (a world file, `--world`), V3xx feasibility against the robots' limits.
+
+_I = Severity.INFO
+_PAIR = "robots R1 R2\n"
+
+ROBOTS_COLLIDE = _register(
+    "V101",
+    "robots-collide",
+    _E,
+    "Two robots' footprints come closer than the margin.",
+    "The verifier poses every robot's footprint (its model's rectangle) at its slot over the "
+    "whole show, continuously in time, and requires at least `--margin` (default 0.10 m) of "
+    "free space between any two: the room tracking errors need. The message names both "
+    "robots, when, and how close they come; the primary span is what to change (the formation "
+    "line whose spacing is too small, the formation change or `spin`, or for subformations "
+    "the instruction of one group, with the other group's as a secondary span).",
+    _PAIR + "row R1,R2 0 1.2\nmove 2 0\nspin 90\n",
+    _PAIR + "row R1,R2 0 1.6\nmove 2 0\nspin 90\n",
+)
+LEAVES_ROOM = _register(
+    "V201",
+    "leaves-room",
+    _E,
+    "A robot's footprint leaves the room, or comes closer to a wall than the margin.",
+    "With a world file (`--world W`, or `--world thesis-room`) the room's outline is known, "
+    "and where the formation starts in it. Every footprint must stay inside, at least the "
+    "margin away from the walls. Shorten or turn the paths, or move the start in the world "
+    "file. (The examples assume `--world thesis-room`.)",
+    _PAIR + "row R1,R2 0 1.2\nmove 12 0\n",
+    _PAIR + "row R1,R2 0 1.2\nmove 5 0\n",
+)
+HITS_OBSTACLE = _register(
+    "V202",
+    "hits-obstacle",
+    _E,
+    "A robot's footprint touches a world obstacle, or comes closer to it than the margin.",
+    "Obstacles of the world file (polygons and polylines, with names) are checked while they "
+    "are present (world events make them appear and disappear). The message names the robot "
+    "and the obstacle. Change the path around it, or move the obstacle. (The examples assume "
+    "a world with a box 0.6 m wide, 4.0 to 4.4 m ahead of the formation's start, on its "
+    "path.)",
+    _PAIR + "row R1,R2 0 1.2\nmove 6 0\n",
+    _PAIR + "row R1,R2 0 1.2\nmove 2 0\n",
+)
+EXCEEDS_LIMITS = _register(
+    "V301",
+    "exceeds-limits",
+    _I,
+    "A robot's slot asks for more speed, turn rate or acceleration than the robot has.",
+    "The verifier samples every slot's speed and turn rate, and their rates of change, and "
+    "compares the peaks with the robot's model (v_max, w_max, a_max, alpha_max). The smooth "
+    "leader stays within them by construction; the thesis's leader (`--leader thesis`) turns "
+    "corners at a step in turn rate and is reported here. The robot will lag behind its slot "
+    "where this happens. (The example is reported with `--leader thesis`; the same scenario "
+    "with the smooth leader, the default, is the fix.)",
+    "robots R1:tradr R2:tradr\nrow R1,R2 0 1.2\nmove 2 0\nmove 2 -90\n",
+    "robots R1:tradr R2:tradr\nrow R1,R2 0 1.2\nmove 2 0\nmove 2 -90\n",
+)
+
+# ---------------------------------------------------------------------------- compile
+# The compiler (choreolang.compiler): what only the compiled paths can tell.
+
+_SPLIT2 = "robots R1 R2\ngroups\nleft R1\nright R2\nstart\nrow R1,R2 0 1.6\nmove 2 0\n"
+
+TURN_LEAVES_PATH = _register(
+    "C401",
+    "turn-leaves-path",
+    _W,
+    "A rounded turn takes the leader more than 0.3 m away from the path as written.",
+    "The leader never turns on the spot: corners are rounded on a radius larger than the "
+    "formation's widest lateral offset, and a turn from standstill becomes an S to the "
+    "written leg (docs/language.md §7.3). The deviation is how far the driven path gets from "
+    "the nearest point of the written one. A wide formation, a sharp turn, a turn from "
+    "standstill or short legs make it large; the audience sees a different line.",
+    "robots R1 R2\nrow R1,R2 0 3\nmove 3 0\nmove 3 90\nmove 3 0\n",
+    "robots R1 R2\nrow R1,R2 0 3\nmove 3 0\nmove 3 30\nmove 3 0\n",
+)
+NO_FEASIBLE_PATH = _register(
+    "C402",
+    "no-feasible-path",
+    _E,
+    "No path within the robots' limits exists for this movement.",
+    "The compiler found no continuous-curvature path for the leader here on which every "
+    "robot keeps driving forward within its limits (or, with `--leader thesis`, the thesis's "
+    "controller never reaches the waypoint). It reports this rather than drive a distorted "
+    "path.",
+    "",
+    "",
+)
+HEADINGS_DIFFER = _register(
+    "C403",
+    "headings-differ",
+    _E,
+    "Formations brought together under one new leader head more than 5° apart.",
+    "A merge's `newVL` places one leader with the formations' common heading; formations "
+    "that stopped heading different ways cannot share it. (Robots of one formation that "
+    "stopped in a curve turn on the spot to the new heading before it moves; that is in the "
+    "plan.)",
+    _SPLIT2 + "row R1 0 0\nrow R2 0 0\nnewVL\nmove 2 20 left\nmove 2 -20 right\n"
+    "row R1,R2 0 1.6\nnewVL\nmove 2 0\n",
+    _SPLIT2 + "row R1 0 0\nrow R2 0 0\nnewVL\nmove 2 20 left\nmove 2 -20 right\n"
+    "move 2 -20 left\nmove 2 20 right\nrow R1,R2 0 3.2\nnewVL\nmove 2 0\n",
+)
+CHANGE_INFEASIBLE = _register(
+    "C404",
+    "change-infeasible",
+    _E,
+    "A formation change that the movement after it cannot realise.",
+    "Slots move to their new places while the formation drives the next movement. Over too "
+    "short a movement a slot would have to drive backwards; with no movement at all "
+    "(robots left away from their new places by `newVL`) it would move sideways on the spot.",
+    "robots R1 R2 R3\nrow R1,R2,R3 0 2\nmove 2 0\ncolumn R1;R2;R3 2 0\nmove 1 0\n",
+    "robots R1 R2 R3\nrow R1,R2,R3 0 2\nmove 2 0\ncolumn R1;R2;R3 2 0\nmove 9 0\n",
+)
+NOT_COMPILABLE = _register(
+    "C499",
+    "not-compilable",
+    _E,
+    "The compiler was given a program with mistakes that `choreo check` reports.",
+    "The compiler runs only on programs that passed the checks; called on another, it says "
+    "so instead of failing.",
+    "",
+    "",
 )
 
 # ---------------------------------------------------------------------------- internal

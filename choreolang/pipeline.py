@@ -8,12 +8,17 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from choreolang import codes
 from choreolang.ast import Program
 from choreolang.diagnostics import Diagnostic
 from choreolang.models import RobotModel
 from choreolang.source import SourceFile, Span
+
+if TYPE_CHECKING:
+    from choreolang.verify import VerifyResult
+    from choreolang.world import World
 
 _BOM = b"\xef\xbb\xbf"
 
@@ -25,6 +30,7 @@ class CheckResult:
     source: SourceFile
     program: Program | None
     diagnostics: tuple[Diagnostic, ...]
+    verification: VerifyResult | None = None  # the verifier's findings, when it ran
 
     @property
     def has_errors(self) -> bool:
@@ -55,10 +61,18 @@ def decode(name: str, data: bytes) -> tuple[SourceFile, Diagnostic | None]:
         return source, diagnostic
 
 
-def check_source(source: SourceFile, models: Mapping[str, RobotModel] | None = None) -> CheckResult:
+def check_source(
+    source: SourceFile,
+    models: Mapping[str, RobotModel] | None = None,
+    *,
+    world: World | None = None,
+    margin_m: float | None = None,
+) -> CheckResult:
     """Run every stage that applies; later stages run only on what earlier ones accepted.
 
-    `models` is the robot model catalogue (default: the built-in one; a fleet file's).
+    `models` is the robot model catalogue (default: the built-in one; a fleet file's). The
+    verifier checks the compiled plan in `world` (default: the open floor) with `margin_m`
+    between footprints (default: `choreolang.verify.DEFAULT_MARGIN_M`).
     """
     from choreolang import checker, timeline
     from choreolang.diagnostics import sort_key
@@ -69,15 +83,33 @@ def check_source(source: SourceFile, models: Mapping[str, RobotModel] | None = N
         return CheckResult(source, None, parsed.diagnostics)
     show, structure = timeline.build(parsed.program)
     checked = checker.check(source, parsed.program, show, structure, models)
+    if not any(d.is_error for d in checked):
+        from choreolang.compiler import compile_stage
+
+        checked = [*checked, *compile_stage(source, parsed.program, show, models)]
+    verification = None
+    if not any(d.is_error for d in checked):
+        from choreolang.verify import DEFAULT_MARGIN_M, verify_stage
+
+        margin = DEFAULT_MARGIN_M if margin_m is None else margin_m
+        verification = verify_stage(
+            source, parsed.program, show, models, world=world, margin_m=margin
+        )
+        checked = [*checked, *(verification.diagnostics if verification else ())]
     diagnostics = tuple(sorted(checked, key=sort_key))
-    return CheckResult(source, parsed.program, diagnostics)
+    return CheckResult(source, parsed.program, diagnostics, verification)
 
 
 def check_bytes(
-    name: str, data: bytes, models: Mapping[str, RobotModel] | None = None
+    name: str,
+    data: bytes,
+    models: Mapping[str, RobotModel] | None = None,
+    *,
+    world: World | None = None,
+    margin_m: float | None = None,
 ) -> CheckResult:
     """Decode, then check; undecodable input stops after its P001."""
     source, error = decode(name, data)
     if error is not None:
         return CheckResult(source, None, (error,))
-    return check_source(source, models)
+    return check_source(source, models, world=world, margin_m=margin_m)

@@ -63,7 +63,8 @@ def test_listing_63_with_huskies_and_tradrs_has_room_but_not_the_stop_distance()
     text = THESIS_63.read_text("utf-8").replace(
         "robots R1 R2 R3 R4", "robots R1:husky R2:husky R3:tradr R4:tradr"
     )
-    diagnostics = check(text)
+    # the checker's findings (the compiler adds a C401 corner warning and the verifier V101s)
+    diagnostics = [d for d in check(text) if d.code.startswith("C2")]
     assert [d.code for d in diagnostics] == ["C235"] * 4
     first = diagnostics[0]
     assert first.message.startswith(

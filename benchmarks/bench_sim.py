@@ -1,0 +1,421 @@
+"""Simulator benchmark: speed against real time, LIDAR throughput, and IR-SIM side by side.
+
+    .venv/bin/python benchmarks/bench_sim.py [--irsim-python PATH] [--repeats N]
+
+Prints, on the machine printed first:
+
+0. Formation keeping on Listings 7.1 and 7.2 in the thesis's room, control at 10 Hz: the
+   largest pair error (formation.max_pair_error_m) of the `tracking` and the `thesis`
+   controller on the same plan and world, on the ideal unicycle and with 0.3 s actuator lag
+   and noise, and their ratio (targets: tracking ≤ 0.03 m ideal, ≤ 0.06 m with lag).
+1. Listing 6.3 with its row gap widened to 2.0 m (4 robots, 256-ray LIDARs at 10 Hz, control at
+   10 Hz) in examples/worlds/sim-thesis-6.3-wide.toml: simulated seconds per wall second of the
+   stepping loop alone (best of N; target ≥ 200×), and where a step's time goes — in the
+   robots' own runtime (`choreo_runtime`, what every robot runs) and in the simulator.
+2. 50 robots with LIDARs (a 5 × 10 `grid`, rows 2.6 m apart, 1.6 m spacing, driving a gentle
+   S) in a 60 × 40 m hall (target ≥ 5×).
+3. Ray casting: rays per second, and scans (cast + 10 cm layered clouds) per second, for 4
+   and for 50 robots.
+4. IR-SIM (PyPI `ir-sim`) on the equivalent world — the same hall, 4 differential-drive robots
+   of the same footprint, 256-beam LIDARs, 10 Hz — replaying the commands of run 1, and the
+   ratio of the two speeds. IR-SIM runs in its own venv (default /tmp/irsim-venv/bin/python;
+   make one with `python3 -m venv /tmp/irsim-venv && /tmp/irsim-venv/bin/pip install
+   ir-sim`); without it this part says so and is skipped.
+
+The scenarios are compiled with choreolang.compiler when it is there; otherwise hand-built
+equivalent plans (tests/sim_plans.py) stand in, and the output says which.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "runtime"))
+
+from choreo_runtime import load_plan  # noqa: E402
+from choreo_runtime.robot import RobotRuntime  # noqa: E402
+
+from choreolang.sim import Simulation  # noqa: E402
+from choreolang.sim.lidar import (  # noqa: E402
+    LidarConfig,
+    Segments,
+    cast,
+    footprint_segments,
+    polyline_segments,
+)
+from choreolang.world import load_world, parse_world  # noqa: E402
+
+HALL_6_3 = ROOT / "examples" / "worlds" / "sim-thesis-6.3-wide.toml"
+FLEET_HALL = """
+version = 1
+name = "bench-fleet-hall"
+[room]
+outline = [[0, 0], [60, 0], [60, 40], [0, 40]]
+[start]
+x_m = 15.0
+y_m = 20.0
+"""
+
+
+def machine() -> str:
+    model = "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return (
+        f"nproc {os.cpu_count()} · {model} · Python {platform.python_version()} · "
+        f"numpy {np.__version__}"
+    )
+
+
+def row(label: str, figure: str, note: str = "") -> None:
+    print(f"  {label:<52} {figure:>12}  {note}".rstrip())
+
+
+def compile_text(text: str, name: str):
+    """The plan of scenario `text` from the compiler, or None without one. Verifier findings
+    (V codes: the robots' slots come too close) are printed, not fatal: the benchmark measures
+    speed, and the simulator reports what happens."""
+    try:
+        from choreolang.compiler import compile_program
+    except ImportError:
+        return None
+    from choreolang import timeline
+    from choreolang.pipeline import check_bytes
+
+    checked = check_bytes(name, text.encode())
+    fatal = [d for d in checked.diagnostics if d.is_error and not d.code.startswith("V")]
+    if fatal or checked.program is None:
+        raise SystemExit(f"{name} does not check: {fatal}")
+    found = sorted({d.code for d in checked.diagnostics if d.is_error})
+    if found:
+        print(f"  ({name}: choreo check reports {', '.join(found)}; simulated all the same)")
+    show, _ = timeline.build(checked.program)
+    result = compile_program(checked.source, checked.program, show)
+    if result.plan is None:
+        raise SystemExit(f"{name} does not compile: {result.diagnostics}")
+    return load_plan(result.plan)
+
+
+def listing_6_3_wide():
+    text = (ROOT / "examples" / "thesis-6.3.choreo").read_text()
+    text = text.replace("square R1,R2;R3,R4 1.2 1;1", "square R1,R2;R3,R4 2.0 1;1")
+    text = text.replace("R1;R3 1.2 0", "R1;R3 2.0 0").replace("R2;R4 1.2 0", "R2;R4 2.0 0")
+    plan = compile_text(text, "thesis-6.3 (row gap 2.0 m)")
+    if plan is not None:
+        return plan, "compiled"
+    from tests.sim_plans import square_plan
+
+    return square_plan(2.0), "hand-built stand-in (no compiler)"
+
+
+def fleet_50():
+    rows = [",".join(f"R{r * 10 + c + 1}" for c in range(10)) for r in range(5)]
+    text = (
+        "robots " + " ".join(f"R{i}" for i in range(1, 51)) + "\n"
+        "grid " + ";".join(rows) + " 2.6 1.6\n"
+        "move 6 0\nmove 8 15\nmove 8 -15\nmove 6 0\n"
+    )
+    plan = compile_text(text, "grid of 50")
+    if plan is not None:
+        return plan, "compiled"
+    from tests.sim_plans import grid_plan
+
+    return grid_plan(5, 10), "hand-built stand-in (no compiler)"
+
+
+def bench_formation() -> None:
+    from choreolang.sim import ActuatorConfig, SimConfig, simulate
+
+    print("0. Formation keeping, formation.max_pair_error_m (thesis room, 10 Hz control):")
+    room = load_world("thesis-room")
+    lagging = SimConfig(actuators=ActuatorConfig(lag_s=0.3, noise=True))
+    for example in ("thesis-7.1", "thesis-7.2"):
+        plan = compile_text((ROOT / "examples" / f"{example}.choreo").read_text(), example)
+        how = "compiled"
+        if plan is None:
+            from tests import sim_plans
+
+            plan = sim_plans.listing_7_1() if example.endswith("7.1") else sim_plans.listing_7_2()
+            how = "hand-built stand-in"
+        for label, config in (("ideal unicycle", None), ("0.3 s lag + noise", lagging)):
+            errors = {}
+            notes = []
+            for controller in ("tracking", "thesis"):
+                m = simulate(plan, room, controller=controller, seed=1, config=config).metrics
+                errors[controller] = m["formation"]["max_pair_error_m"]
+                if m["collisions"]:
+                    notes.append(f"{controller}: {len(m['collisions'])} contact(s)")
+            ratio = errors["thesis"] / errors["tracking"]
+            row(
+                f"{example} ({how}), {label}",
+                f"{errors['tracking']:.4f} m",
+                f"thesis {errors['thesis']:.3f} m — thesis/tracking {ratio:.0f}× "
+                + "; ".join(notes),
+            )
+
+
+def timed_run(plan, world, repeats: int):
+    """(best speedup, the last simulation) over `repeats` runs."""
+    best, sim = 0.0, None
+    for _ in range(repeats):
+        sim = Simulation(plan, world, seed=1)
+        sim.run()
+        best = max(best, sim.t_s / sim.wall_time_s)
+    return best, sim
+
+
+def breakdown(plan, world) -> dict[str, float]:
+    """µs per control step spent in each part, from one instrumented run (the wrapping adds
+    a little overhead of its own; the shares are what counts)."""
+    import choreolang.sim.contacts as contacts
+    import choreolang.sim.engine as engine
+    import choreolang.sim.lidar as lidar
+
+    spent: collections.Counter[str] = collections.Counter()
+    patched = []
+
+    def wrap(owner, name, label):
+        original = getattr(owner, name)
+        patched.append((owner, name, original))
+
+        def timed(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                spent[label] += time.perf_counter() - t0
+
+        setattr(owner, name, timed)
+
+    for method in ("on_pose", "on_cloud", "step", "on_teammate_state", "on_sync_message"):
+        wrap(RobotRuntime, method, "runtime")
+    wrap(engine, "cast", "lidar: ray casting")
+    wrap(lidar.Scan, "clouds", "lidar: layered clouds")
+    wrap(contacts.ContactMonitor, "update", "contacts")
+    wrap(engine.Kinematics, "advance", "kinematics")
+    wrap(engine.Simulation, "step", "whole step")
+    try:
+        sim = Simulation(plan, world, seed=1)
+        sim.run()
+    finally:
+        for owner, name, original in reversed(patched):
+            setattr(owner, name, original)
+    steps = sim.step_index
+    return {label: seconds / steps * 1e6 for label, seconds in spent.items()}
+
+
+def bench_speed(repeats: int) -> tuple:
+    plan, how = listing_6_3_wide()
+    world = load_world(HALL_6_3)
+    print(f"1. Listing 6.3, row gap 2.0 m ({how}), {len(plan.roles)} robots, 256 rays, 10 Hz:")
+    best, sim = timed_run(plan, world, repeats)
+    m_contacts = len(sim.contact_list)
+    row(
+        "simulated / wall time of the stepping loop",
+        f"{best:.0f}×",
+        f"(best of {repeats}; target ≥ 200×) {sim.t_s:.1f} s simulated, {m_contacts} contacts",
+    )
+    parts = breakdown(plan, world)
+    whole = parts.pop("whole step")
+    runtime = parts.pop("runtime")
+    row("one control step, all robots", f"{whole:.0f} µs", "(instrumented run)")
+    row(
+        "  in the robots' runtimes (choreo_runtime)",
+        f"{runtime:.0f} µs",
+        f"{100 * runtime / whole:.0f} % — the robots' own code",
+    )
+    for label, us in sorted(parts.items(), key=lambda kv: -kv[1]):
+        row(f"  {label}", f"{us:.0f} µs", f"{100 * us / whole:.0f} %")
+    rest = whole - runtime - sum(parts.values())
+    row(
+        "  the rest (messages, world, bookkeeping)", f"{rest:.0f} µs", f"{100 * rest / whole:.0f} %"
+    )
+    row(
+        "ceiling if the simulator cost nothing",
+        f"{1e5 / runtime:.0f}×",
+        "(0.1 s per step / runtime time)",
+    )
+    return plan, world, sim, best
+
+
+def bench_fleet() -> None:
+    plan, how = fleet_50()
+    world = parse_world(FLEET_HALL)
+    print(f"2. {len(plan.roles)} robots with LIDARs ({how}), 256 rays each, 10 Hz:")
+    best, sim = timed_run(plan, world, 1)
+    row(
+        "simulated / wall time of the stepping loop",
+        f"{best:.1f}×",
+        f"(target ≥ 5×) {sim.t_s:.1f} s simulated",
+    )
+
+
+def bench_rays() -> None:
+    print("3. Ray casting (cast, then 10 cm layers up to the 2 m walls):")
+    config = LidarConfig()
+    room = polyline_segments(np.array([[0, 0], [60, 0], [60, 40], [0, 40]], float), 2.0, True)
+    for n in (4, 50):
+        rng = np.random.default_rng(n)
+        poses = np.column_stack(
+            [rng.uniform(10, 50, n), rng.uniform(10, 30, n), rng.uniform(-3, 3, n)]
+        )
+        if n == 4:
+            poses[:, 0] = [10, 11.5, 10, 11.5]
+            poses[:, 1] = [20, 20, 18, 18]
+        bodies = footprint_segments(poses, np.full(n, 1.2), np.full(n, 0.6), np.full(n, 1.0))
+        segments = Segments.concat([room, bodies])
+        reps = 300 if n == 4 else 30
+        cast(poses, segments, config).clouds()
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            scan = cast(poses, segments, config)
+        t_cast = (time.perf_counter() - t0) / reps
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            scan.clouds()
+        t_clouds = (time.perf_counter() - t0) / reps
+        rays = n * config.rays
+        row(
+            f"{n} robots × {config.rays} rays, {len(segments)} segments: rays / s",
+            f"{rays / t_cast / 1e6:.2f} M",
+            f"({t_cast * 1e3:.2f} ms per scan of all robots)",
+        )
+        row(
+            f"{n} robots: scans with clouds / s (every robot)",
+            f"{1 / (t_cast + t_clouds):.0f}",
+            f"(clouds {t_clouds * 1e3:.2f} ms, {scan.clouds()[0].shape[0]} points each)",
+        )
+
+
+IRSIM_WORLD = """world:
+  height: {height}
+  width: {width}
+  step_time: 0.1
+  sample_time: 0.1
+  offset: [0, 0]
+  collision_mode: 'unobstructed'
+  control_mode: 'auto'
+robot:
+  - number: {n}
+    distribution: {{name: 'manual'}}
+    kinematics: {{name: 'diff'}}
+    shape: {{name: 'rectangle', length: {length}, width: {width_r}}}
+    state: {states}
+    sensors:
+      - name: 'lidar2d'
+        range_min: 0
+        range_max: 30
+        angle_range: 6.283185307
+        number: 256
+        noise: False
+obstacle:
+  - shape: {{name: 'linestring', vertices: {outline}}}
+    state: [0, 0, 0]
+"""
+
+
+def bench_irsim(python: str, plan, world, sim, ours: float) -> None:
+    print("4. IR-SIM on the equivalent world (same hall, 4 differential-drive robots, 256 beams):")
+    if not Path(python).exists():
+        row(
+            "IR-SIM",
+            "skipped",
+            f"(no {python}: python3 -m venv /tmp/irsim-venv && "
+            "/tmp/irsim-venv/bin/pip install ir-sim)",
+        )
+        return
+    data = sim.trace.arrays()
+    commands = data["commands"]
+    start = data["poses"][0]
+    outline = [list(p) for p in world.room.outline] + [list(world.room.outline[0])]
+    xs = [p[0] for p in outline]
+    ys = [p[1] for p in outline]
+    spec = plan.robots[plan.roles[0]]
+    text = IRSIM_WORLD.format(
+        height=max(ys),
+        width=max(xs),
+        n=len(plan.roles),
+        length=spec.length_m,
+        width_r=spec.width_m,
+        states=json.dumps([[float(v) for v in s] for s in start]),
+        outline=json.dumps(outline),
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        (Path(tmp) / "world.yaml").write_text(text)
+        np.save(Path(tmp) / "commands.npy", commands)
+        steps = len(commands)
+        env = dict(os.environ, MPLBACKEND="Agg")
+        done = subprocess.run(
+            [
+                python,
+                str(ROOT / "benchmarks" / "irsim_replay.py"),
+                str(Path(tmp) / "world.yaml"),
+                str(Path(tmp) / "commands.npy"),
+                str(steps),
+            ],
+            capture_output=True,
+            text=True,
+            env=env,
+            check=False,
+        )
+    if done.returncode != 0:
+        row("IR-SIM", "failed", done.stderr.strip().splitlines()[-1] if done.stderr else "")
+        return
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    theirs = result["sim_s"] / result["wall_s"]
+    version = (
+        subprocess.run(
+            [python, "-c", "import irsim; print(irsim.__version__)"],
+            capture_output=True,
+            text=True,
+            env=env,
+            check=False,
+        )
+        .stdout.strip()
+        .splitlines()[-1:]
+    )  # IR-SIM prints backend warnings on import
+    row(
+        f"IR-SIM {' '.join(version)}: simulated / wall time (commands replayed)",
+        f"{theirs:.0f}×",
+        f"({result['steps']} steps, {result['beams']} beams per step; no controllers)",
+    )
+    row(
+        "choreo (4 full robot runtimes) / IR-SIM",
+        f"{ours / theirs:.2f}×",
+        "(same run, same machine)",
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--irsim-python", default="/tmp/irsim-venv/bin/python")
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    print(f"machine: {machine()}")
+    bench_formation()
+    plan, world, sim, ours = bench_speed(args.repeats)
+    bench_fleet()
+    bench_rays()
+    bench_irsim(args.irsim_python, plan, world, sim, ours)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,223 @@
+"""`choreo simulate`: run a scenario or a plan in the 2D simulator, write metrics and plots."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+EXIT_OK = 0
+EXIT_FAILED = 1  # a collision, or a robot that failed (error state, refused, never started)
+EXIT_USAGE = 2
+
+CONTROLLERS = ("tracking", "thesis")
+PROGRESS_AFTER_S = 60.0
+"""Show a progress bar when the run is expected to last longer than this (simulated s)."""
+
+
+def add_parser(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Register the `simulate` subcommand on the `choreo` subparsers."""
+    simulate = commands.add_parser(
+        "simulate",
+        help="run a scenario or plan in the 2D simulator; exit 1 on a collision or failure",
+        description="Run a scenario (.choreo, compiled first) or a plan (.json) on simulated "
+        "robots — each one running the robots' own runtime — with LIDAR, obstacles, "
+        "spectators and a network, much faster than real time. Writes DIR/metrics.json, "
+        "DIR/paths.png, DIR/speeds.png and an animation. Exit 0: it ran and nothing collided; "
+        "1: a collision or a robot that failed; 2: usage or input errors.",
+    )
+    simulate.add_argument("file", metavar="FILE|PLAN", help="a .choreo scenario or a plan .json")
+    simulate.add_argument(
+        "--world",
+        metavar="W",
+        help="world file (.toml) or a named world (thesis-room); default: an open floor",
+    )
+    simulate.add_argument("--out", metavar="DIR", required=True, help="output directory")
+    simulate.add_argument(
+        "--controller",
+        choices=CONTROLLERS,
+        default="tracking",
+        help="the robots' follower (default: tracking)",
+    )
+    simulate.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    simulate.add_argument(
+        "--realtime",
+        action="store_true",
+        help="watch the run live in a window, at real time (needs a display)",
+    )
+    simulate.add_argument(
+        "--animation",
+        choices=("gif", "mp4", "none"),
+        default="gif",
+        help="animation to write (mp4 needs ffmpeg; default: gif)",
+    )
+    simulate.set_defaults(handler=_run_simulate)
+
+
+def _error(message: str) -> int:
+    print(f"choreo: error: {message}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def has_display() -> bool:
+    """Whether a live window can be opened here."""
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _load(path: str) -> Any:
+    """The plan behind FILE (a plan .json, or a scenario compiled here); an int is an exit."""
+    from choreo_runtime.plan import PlanError, load_plan
+
+    if path.endswith(".json"):
+        try:
+            return load_plan(path)
+        except PlanError as error:
+            return _error(f"cannot use plan: {error}")
+        except OSError as error:
+            return _error(f"cannot read '{path}': {error.strerror or error}")
+    return _compile(path)
+
+
+def _compile(path: str) -> Any:
+    """Check and compile a scenario (the stages `choreo compile` runs); the plan or an exit."""
+    from choreo_runtime.plan import PlanError, load_plan
+
+    from choreolang import timeline
+    from choreolang.cli import _emit, _read
+    from choreolang.compiler import compile_program
+    from choreolang.pipeline import check_bytes
+    from choreolang.render import FileReport
+
+    data = _read(path)
+    if data is None:
+        return EXIT_USAGE
+    checked = check_bytes(path, data)
+    if checked.has_errors or checked.program is None:
+        _emit([FileReport(checked.source, checked.diagnostics)], "human", "auto", sys.stderr)
+        return EXIT_FAILED
+    show, _ = timeline.build(checked.program)
+    compiled = compile_program(checked.source, checked.program, show)
+    if compiled.plan is None:
+        _emit([FileReport(checked.source, compiled.diagnostics)], "human", "auto", sys.stderr)
+        return EXIT_FAILED
+    try:
+        return load_plan(compiled.plan)
+    except PlanError as error:
+        return _error(f"the compiled plan was refused: {error}")
+
+
+def _run_simulate(args: argparse.Namespace) -> int:
+    from choreolang.world import WorldError, load_world, open_floor
+
+    if args.realtime and not has_display():
+        return _error(
+            "--realtime needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); run "
+            "without it and look at the plots and the animation it writes"
+        )
+    plan = _load(args.file)
+    if isinstance(plan, int):
+        return plan
+    try:
+        world = load_world(args.world) if args.world else open_floor()
+    except WorldError as error:
+        return _error(str(error))
+    from choreolang.sim import Simulation, SimulationError
+    from choreolang.sim import metrics as sim_metrics
+
+    try:
+        sim = Simulation(plan, world, controller=args.controller, seed=args.seed)
+    except SimulationError as error:
+        return _error(str(error))
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        return _error(f"cannot create '{out}': {error.strerror or error}")
+    on_step = _live(sim) if args.realtime else None
+    with _progress(sim) as progress:
+        sim.run(progress=progress, on_step=on_step)
+    from choreolang.sim import SimResult
+
+    result = SimResult(sim_metrics.compute(sim), sim)
+    result.write(out, animation=False)
+    if args.animation != "none":
+        from choreolang.sim import plots
+
+        plots.write_animation(sim, out, mp4=args.animation == "mp4")
+    _summary(result, out, "" if args.animation == "none" else f", animation.{args.animation}")
+    return EXIT_OK if result.ok else EXIT_FAILED
+
+
+def _live(sim: Any) -> Any:
+    """A step callback that draws the run and keeps it at real time."""
+    from choreolang.sim.plots import LiveView
+
+    view = LiveView(sim)
+    began = time.monotonic()
+
+    def on_step(s: Any) -> None:
+        if view.open:
+            view.update(s)
+        ahead = s.t_s - (time.monotonic() - began)
+        if ahead > 0:
+            time.sleep(ahead)
+
+    return on_step
+
+
+class _progress:
+    """A rich progress bar on stderr for long runs (a context manager yielding the callback)."""
+
+    def __init__(self, sim: Any) -> None:
+        self.sim = sim
+        self.bar: Any = None
+        self.task: Any = None
+
+    def __enter__(self) -> Any:
+        if not sys.stderr.isatty() or self.sim.expected_duration_s() < PROGRESS_AFTER_S:
+            return None
+        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+        self.bar = Progress(
+            TextColumn("simulating"),
+            BarColumn(),
+            TextColumn("{task.completed:.0f}/{task.total:.0f} s"),
+            TimeRemainingColumn(),
+            transient=True,
+        )
+        self.bar.start()
+        self.task = self.bar.add_task("sim", total=self.sim.expected_duration_s())
+
+        def update(done_s: float, total_s: float) -> None:
+            self.bar.update(self.task, completed=done_s, total=max(total_s, done_s))
+
+        return update
+
+    def __exit__(self, *exc: object) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+
+
+def _summary(result: Any, out: Path, animation: str) -> None:
+    m = result.metrics
+    f = m["formation"]
+    clearance = ", ".join(
+        f"{k} {v:.2f} m" for k, v in m["min_clearance_m"].items() if v is not None
+    )
+    lines = [
+        f"simulated {m['sim_time_s']:.1f} s in {m['wall_time_s']:.2f} s "
+        f"({m['speedup']}× real time), {len(result.simulation.roles)} robots, "
+        f"{m['run']['controller']} controller",
+        f"formation: max pair error {f['max_pair_error_m']} m, max slot error "
+        f"{f['max_slot_error_m']} m, rms {f['rms_slot_error_m']} m",
+        f"start skew {m['start_skew_s']} s; min clearance: {clearance or 'nothing near'}",
+        f"{len(m['stops'])} stop(s), {len(m['collisions'])} collision(s)",
+    ]
+    lines += [f"FAILED: {reason}" for reason in result.failures]
+    lines.append(f"wrote {out}/: metrics.json, paths.png, speeds.png" + animation)
+    print("\n".join(lines))

@@ -1,0 +1,411 @@
+"""The smooth leader's speed profile: as fast as every member's own slot allows, no faster.
+
+A slot at lateral offset d follows the leader's path at v = ṡ·F(λ) and ω = ṡ·W(λ), where ṡ is
+the leader's speed and F, W depend only on the geometry at the leader's arc length λ (on a
+constant offset F = 1 − κ(λ − Δs)·d and W = κ(λ − Δs); during a formation change the morph's
+terms join in — `frenet_slot` of the plan evaluator computes both). Its accelerations are then
+
+    a = s̈·F + ṡ²·F'        α = s̈·W + ṡ²·W'        (F', W' = d/dλ)
+
+so with u = ṡ² every limit is linear in (u, s̈). On a grid of leader arc lengths with s̈
+constant per cell (u linear), F and W are linear per cell wherever the grid has a node at every
+curvature knot as each member sees it (knot + Δs), so checking the limits at both ends of a
+cell checks them on the whole cell. A backward pass (how fast may the leader be here and still
+stop in time) and a forward pass (how fast can it get here) give the time-optimal profile
+within every member's v_max (capped by the cruise speed), ω_max, a_max and alpha_max, and the
+leader's own cruise speed and π/2 rad/s.
+
+Members that share Δs, limits and a constant offset constrain only through their extreme d
+(F is linear in d), so a 32 × 32 grid costs 32 × 2 members, not 1,024.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from choreo_runtime.plan_eval import ARRAY, frenet_slot, smooth_profile
+
+from choreolang.compiler.paths import Array, Path
+
+_ACCEL_RESERVE = 0.9
+"""Share of an acceleration limit that the speed alone (ṡ²·F') may use, so that the
+profile can always hold its speed and still has some acceleration left."""
+_NODE_TOL_M = 1e-7
+_MIN_CELL_M = 1e-3
+JUMP_DT_S = 0.01
+"""Where a slot's turn rate must step (see `_turn_rate_jumps`), the step is at most what its
+angular acceleration limit allows over this time: the robots' control period at 100 Hz."""
+_STALL_U = 1e-8
+"""Below (0.1 mm/s)² the profile would stop inside a movement: no path within the limits."""
+_MORPH_STEP_M = 0.005
+"""Grid step inside a formation change (elsewhere: `step_m`)."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    """A robot's limits: top speed, turn rate, linear and angular acceleration."""
+
+    v_m_s: float
+    w_rad_s: float
+    a_m_s2: float
+    alpha_rad_s2: float
+
+
+@dataclass(frozen=True)
+class OffsetSpan:
+    """A slot's offset over leader arc lengths [lam0_m, lam1_m]: constant, or a morph."""
+
+    lam0_m: float
+    lam1_m: float
+    offset_from: tuple[float, float]
+    offset_to: tuple[float, float]
+
+    @property
+    def morphs(self) -> bool:
+        """Whether the offset changes over the span."""
+        return self.offset_from != self.offset_to
+
+
+@dataclass(frozen=True)
+class Member:
+    """A slot the profile must respect: its offsets over the run and its robot's limits."""
+
+    spans: tuple[OffsetSpan, ...]
+    limits: Limits
+
+
+@dataclass(frozen=True)
+class SpeedCap:
+    """Over leader arc lengths [lam0_m, lam1_m] the leader may not exceed `leader_m_s` (a
+    movement's cruise speed, or an arc's speed) and no slot `cruise_m_s`."""
+
+    lam0_m: float
+    lam1_m: float
+    leader_m_s: float
+    cruise_m_s: float
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A speed profile on leader arc-length nodes: u = ṡ² at every node, times from the start.
+
+    `reverses` is the first arc length at which some member's slot would have to drive
+    backwards, or at which the limits leave no speed at all (or None): the geometry is
+    infeasible there.
+    """
+
+    lam_m: Array
+    u: Array
+    t_s: Array
+    reverses: float | None = None
+
+    @property
+    def duration_s(self) -> float:
+        """How long the run takes."""
+        return float(self.t_s[-1])
+
+    def time_at(self, lam_m: float) -> float:
+        """When the leader passes arc length `lam_m` (exact for nodes; the profile is
+        constant-acceleration between nodes)."""
+        lam = self.lam_m
+        j = int(np.clip(np.searchsorted(lam, lam_m, side="right") - 1, 0, len(lam) - 1))
+        if j >= len(lam) - 1:
+            return float(self.t_s[-1])
+        h = lam[j + 1] - lam[j]
+        u0, u1 = self.u[j], self.u[j + 1]
+        x = lam_m - lam[j]
+        if x <= 0.0:
+            return float(self.t_s[j])
+        ux = u0 + (u1 - u0) * x / h
+        return float(self.t_s[j] + 2.0 * x / (math.sqrt(u0) + math.sqrt(max(ux, 0.0))))
+
+
+def factors(path: Path, lam: Array, spans: Sequence[OffsetSpan]) -> tuple[Array, ...]:
+    """(F, W): a slot's speed and turn rate per unit of leader speed at leader arc lengths."""
+    speed = np.zeros_like(lam)
+    turn = np.zeros_like(lam)
+    for span in spans:
+        mask = (lam >= span.lam0_m - _NODE_TOL_M) & (lam <= span.lam1_m + _NODE_TOL_M)
+        if not mask.any():
+            continue
+        at = lam[mask]
+        ds0, d0 = span.offset_from
+        dds, dd = span.offset_to[0] - ds0, span.offset_to[1] - d0
+        if span.morphs:
+            travel = span.lam1_m - span.lam0_m
+            u = np.clip((at - span.lam0_m) / travel, 0.0, 1.0)
+            sig, dsig, ddsig = smooth_profile(u)
+            ds, d = ds0 + dds * sig, d0 + dd * sig
+            g1, g2 = 1.0 - dds * dsig / travel, -dds * ddsig / travel**2
+            d1, d2 = dd * dsig / travel, dd * ddsig / travel**2
+        else:
+            ds, d = np.full_like(at, ds0), np.full_like(at, d0)
+            g1, g2, d1, d2 = (
+                np.ones_like(at),
+                np.zeros_like(at),
+                np.zeros_like(at),
+                np.zeros_like(at),
+            )
+        px, py, th, kappa, dkappa = path.evaluate(at - ds)
+        _, _, _, v, w = frenet_slot(ARRAY, px, py, th, kappa, dkappa, d, g1, g2, d1, d2)
+        speed[mask] = v
+        turn[mask] = w
+    return speed, turn
+
+
+def _turn_rate_jumps(path: Path, member: Member) -> list[tuple[float, float, float]]:
+    """(leader arc length, size of the step in W, alpha limit) wherever a morphing slot
+    passes a path knot at which dκ/ds changes: its turn rate steps there (see `factors`)."""
+    out: list[tuple[float, float, float]] = []
+    if not path.pieces:
+        return out
+    # beyond both ends the path runs straight: dκ/ds is 0 there
+    slopes = np.array([0.0] + [(p.kappa1 - p.kappa0) / p.length_m for p in path.pieces] + [0.0])
+    knots = path.knots[np.abs(np.diff(slopes)) > 1e-9]
+    for span in member.spans:
+        if not span.morphs:
+            continue
+
+        def sigma(lam: float, span: OffsetSpan = span) -> float:
+            travel = span.lam1_m - span.lam0_m
+            u = min(max((lam - span.lam0_m) / travel, 0.0), 1.0)
+            ds0, dds = span.offset_from[0], span.offset_to[0] - span.offset_from[0]
+            return lam - (ds0 + dds * float(smooth_profile(u)[0]))
+
+        lo_s, hi_s = sigma(span.lam0_m), sigma(span.lam1_m)
+        for knot in knots[(knots > lo_s) & (knots < hi_s)].tolist():
+            a, b = span.lam0_m, span.lam1_m
+            for _ in range(60):  # sigma is increasing wherever the slot drives forward
+                mid = (a + b) / 2
+                a, b = (mid, b) if sigma(mid) < knot else (a, mid)
+            at = (a + b) / 2
+            _, w = factors(path, np.array([at - 1e-6, at + 1e-6]), [span])
+            step = abs(float(w[1] - w[0]))
+            if step > 1e-6:
+                out.append((at, step, member.limits.alpha_rad_s2))
+    return out
+
+
+def _grid(
+    path: Path,
+    lam0: float,
+    lam1: float,
+    members: Sequence[Member],
+    extra: Sequence[float],
+    step_m: float,
+) -> Array:
+    n = max(1, math.ceil((lam1 - lam0) / step_m))
+    nodes = [np.linspace(lam0, lam1, n + 1)]
+    knots = path.knots
+    nodes.append(knots[(knots > lam0) & (knots < lam1)])
+    shifts = set()
+    for m in members:
+        for span in m.spans:
+            nodes.append(np.array([span.lam0_m, span.lam1_m]))
+            if not span.morphs:
+                shifts.add((span.offset_from[0], span.lam0_m, span.lam1_m))
+            else:
+                # a morph's turn rate changes fast near its ends: resolve it finely
+                fine = max(8, math.ceil((span.lam1_m - span.lam0_m) / min(step_m, _MORPH_STEP_M)))
+                nodes.append(np.linspace(span.lam0_m, span.lam1_m, fine + 1))
+    exact = [knots[(knots > lam0 + _MIN_CELL_M) & (knots < lam1 - _MIN_CELL_M)]]
+    for ds, a, b in sorted(shifts):
+        shifted = knots + ds
+        lo, hi = max(a, lam0) + _MIN_CELL_M, min(b, lam1) - _MIN_CELL_M
+        exact.append(shifted[(shifted > lo) & (shifted < hi)])
+    nodes.append(np.asarray(extra, dtype=float))
+    nodes.extend(exact)
+    grid = np.unique(np.clip(np.concatenate(nodes), lam0, lam1))
+    # Nodes closer than a millimetre merge: a cell that short would turn a jump of a slot's
+    # turn rate (where dκ/ds jumps under a morphing slot) into an arbitrarily steep slope.
+    # The knots stay where they are, the path's own (they become leader samples, which the
+    # plan's interpolation needs at every change of dκ/ds) and those each constant slot sees
+    # (the profile is exact only with them).
+    fixed = np.zeros(len(grid), dtype=bool)
+    for points in exact:
+        fixed[np.searchsorted(grid, np.clip(points, lam0, lam1))] = True
+    fixed[0] = fixed[-1] = True
+    keep: list[int] = []
+    for k in range(len(grid)):
+        if keep and grid[k] - grid[keep[-1]] < _MIN_CELL_M:
+            if fixed[k] and not fixed[keep[-1]]:
+                keep[-1] = k
+            elif fixed[k] and fixed[keep[-1]]:
+                keep.append(k)
+            continue
+        keep.append(k)
+    out: Array = grid[keep]
+    return out
+
+
+def speed_profile(
+    path: Path,
+    lam0_m: float,
+    lam1_m: float,
+    members: Sequence[Member],
+    leader_caps: Sequence[SpeedCap],
+    leader_w_rad_s: float,
+    leader_a_m_s2: float,
+    slowdowns: Sequence[tuple[float, float, float]] = (),
+    step_m: float = 0.04,
+) -> Profile:
+    """The time-optimal profile from rest at `lam0_m` to rest at `lam1_m` (see the module doc).
+
+    `leader_caps` bound the leader's own speed (the cruise speed of each movement, an arc's
+    speed); every member's speed is bounded by its v_max and by the cruise cap in force there.
+    `slowdowns` are (lam0, lam1, factor) windows in which every speed limit is multiplied by
+    factor (the verification's local corrections; overlapping windows multiply).
+    """
+    extra = [c.lam0_m for c in leader_caps] + [c.lam1_m for c in leader_caps]
+    extra += [w[0] for w in slowdowns] + [w[1] for w in slowdowns]
+    jumps = [j for m in members for j in _turn_rate_jumps(path, m)]
+    extra += [j[0] for j in jumps]
+    lam = _grid(path, lam0_m, lam1_m, members, extra, step_m)
+    n = len(lam)
+    h = np.diff(lam)
+    factor = np.ones(n)
+    for a, b, f in slowdowns:
+        factor[(lam >= a - _NODE_TOL_M) & (lam <= b + _NODE_TOL_M)] *= f
+
+    # the caps per node: the lower where two movements meet
+    lead: Array = np.full(n, np.inf)
+    cruise: Array = np.full(n, np.inf)
+    for cap in leader_caps:
+        inside = (lam >= cap.lam0_m - _NODE_TOL_M) & (lam <= cap.lam1_m + _NODE_TOL_M)
+        lead[inside] = np.minimum(lead[inside], cap.leader_m_s)
+        cruise[inside] = np.minimum(cruise[inside], cap.cruise_m_s)
+    lead = np.where(np.isfinite(lead), lead, min(c.leader_m_s for c in leader_caps))
+    cruise = np.where(np.isfinite(cruise), cruise, min(c.cruise_m_s for c in leader_caps))
+    _, _, _, kappa, _ = path.evaluate(lam)
+    vcap = lead * factor
+    with np.errstate(divide="ignore"):
+        vcap = np.minimum(vcap, leader_w_rad_s * factor / np.abs(kappa))
+    ucap = vcap**2
+    sdd_bound: Array = np.full(n - 1, leader_a_m_s2)
+    rows: list[list[tuple[float, float, float]]] = [[] for _ in range(n - 1)]
+    reverses = None
+    for m in members:
+        speed, turn = factors(path, lam, m.spans)
+        bad = np.nonzero(speed <= 1e-9)[0]
+        if len(bad):
+            first = float(lam[bad[0]])
+            reverses = first if reverses is None else min(reverses, first)
+            continue
+        lim = m.limits
+        v_lim = np.minimum(lim.v_m_s, cruise) * factor
+        with np.errstate(divide="ignore"):
+            ucap = np.minimum(ucap, (v_lim / speed) ** 2)
+            ucap = np.minimum(ucap, (lim.w_rad_s * factor / np.abs(turn)) ** 2)
+        for values, limit in ((speed, lim.a_m_s2), (turn, lim.alpha_rad_s2)):
+            slope = np.diff(values) / h
+            limit_c = np.full(n - 1, limit)
+            with np.errstate(divide="ignore"):
+                hold = _ACCEL_RESERVE * limit_c / np.abs(slope)
+            ucap[:-1] = np.minimum(ucap[:-1], hold)
+            ucap[1:] = np.minimum(ucap[1:], hold)
+            flat = np.abs(slope) <= 1e-12
+            mag = np.maximum(np.abs(values[:-1]), np.abs(values[1:]))
+            with np.errstate(divide="ignore"):
+                sdd_bound = np.where(flat, np.minimum(sdd_bound, limit_c / mag), sdd_bound)
+            for j in np.nonzero(~flat)[0].tolist():
+                two_h = 2.0 * h[j]
+                f0, f1, fp, a = values[j], values[j + 1], slope[j], limit_c[j]
+                # value at end 0 = p·u1 + q·u0, at end 1 likewise (s̈ = (u1 − u0) / 2h)
+                rows[j].append((f0 / two_h, fp - f0 / two_h, a))
+                rows[j].append((f1 / two_h + fp, -f1 / two_h, a))
+    for at, jump, alpha in jumps:
+        # a slot's turn rate steps here: keep the step within what the limit allows in one
+        # sampling period of the robots' controllers (and of the acceptance checks)
+        j = int(np.argmin(np.abs(lam - at)))
+        ucap[j] = min(ucap[j], (_ACCEL_RESERVE * alpha * JUMP_DT_S * factor[j] / jump) ** 2)
+    ucap[0] = ucap[-1] = 0.0
+    if reverses is not None:
+        return Profile(lam, np.zeros(n), np.zeros(n), reverses)
+    u = _passes(h, ucap, sdd_bound, rows)
+    stall = np.nonzero(u[1:-1] < _STALL_U)[0]
+    if len(stall):  # the limits leave no speed at all here: a stop inside a movement
+        return Profile(lam, u, np.zeros(n), float(lam[stall[0] + 1]))
+    root = np.sqrt(np.maximum(u, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dt = 2.0 * h / (root[:-1] + root[1:])
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+    return Profile(lam, u, t)
+
+
+def _passes(
+    h: Array,
+    ucap: Array,
+    sdd_bound: Array,
+    rows: list[list[tuple[float, float, float]]],
+) -> Array:
+    n = len(ucap)
+    cap = ucap.tolist()
+    hh = h.tolist()
+    bound = sdd_bound.tolist()
+    back = [0.0] * n
+    for j in range(n - 2, -1, -1):
+        u1 = back[j + 1]
+        best = min(cap[j], u1 + 2.0 * hh[j] * bound[j])
+        for p, q, a in rows[j]:
+            if q > 0.0:
+                best = min(best, (a - p * u1) / q)
+            elif q < 0.0:
+                best = min(best, (-a - p * u1) / q)
+        back[j] = max(best, 0.0)
+    forward = [0.0] * n
+    for j in range(n - 1):
+        u0 = forward[j]
+        best = min(cap[j + 1], back[j + 1], u0 + 2.0 * hh[j] * bound[j])
+        for p, q, a in rows[j]:
+            if p > 0.0:
+                best = min(best, (a - q * u0) / p)
+            elif p < 0.0:
+                best = min(best, (-a - q * u0) / p)
+        forward[j + 1] = max(best, 0.0)
+    forward[-1] = 0.0
+    return np.array(forward)
+
+
+def sample_profile(profile: Profile, path: Path, dt_max_s: float = 0.05) -> Array:
+    """Leader samples [t, x, y, theta, v, omega, s, kappa] of a profile (t from its start).
+
+    Samples sit at every node where the acceleration changes and at every path knot, and
+    between them at most `dt_max_s` apart; s(t) is exactly quadratic between them, as the
+    plan's interpolation assumes.
+    """
+    lam, u, t = profile.lam_m, profile.u, profile.t_s
+    if len(lam) < 2 or lam[-1] - lam[0] <= 0.0:
+        x, y, th, _, _ = path.evaluate(lam[:1])
+        return np.array([[0.0, x[0], y[0], th[0], 0.0, 0.0, lam[0], 0.0]])
+    h = np.diff(lam)
+    acc = np.diff(u) / (2.0 * h)
+    knots = set(np.round(path.knots, 9).tolist())
+    keep = [0]
+    for j in range(1, len(lam) - 1):
+        if abs(acc[j] - acc[j - 1]) > 1e-9 * (1.0 + abs(acc[j])) or round(lam[j], 9) in knots:
+            keep.append(j)
+    keep.append(len(lam) - 1)
+    ts: list[Array] = []
+    ss: list[Array] = []
+    vs: list[Array] = []
+    root = np.sqrt(np.maximum(u, 0.0))
+    for a, b in itertools.pairwise(keep):
+        span = t[b] - t[a]
+        k = max(1, math.ceil(span / dt_max_s - 1e-9))
+        tau = np.arange(k) * (span / k)
+        accel = acc[a]
+        ts.append(t[a] + tau)
+        ss.append(lam[a] + root[a] * tau + 0.5 * accel * tau * tau)
+        vs.append(root[a] + accel * tau)
+    ts.append(t[-1:])
+    ss.append(lam[-1:])
+    vs.append(np.zeros(1))
+    t_all = np.concatenate(ts)
+    s_all = np.minimum(np.concatenate(ss), lam[-1])
+    v_all = np.maximum(np.concatenate(vs), 0.0)
+    x, y, th, kappa, _ = path.evaluate(s_all)
+    return np.stack([t_all, x, y, th, v_all, v_all * kappa, s_all, kappa], axis=1)

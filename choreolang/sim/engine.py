@@ -1,0 +1,483 @@
+"""The simulation loop: every robot's `RobotRuntime` stepped at simulated time.
+
+Each control period (10 Hz by default), at true simulated time t:
+
+1. every runtime gets its pose (`on_pose`, exact, stamped t on its own clock);
+2. when a scan is due, every robot's LIDAR is cast at once against the walls, the present
+   obstacles, the spectators and the other robots' footprints; each cloud arrives
+   `latency_s` later, stamped with the scan's time — unless that robot's LIDAR is silent then
+   (a `lidar_dropout` world event);
+3. the clouds and network messages (sync messages, state broadcasts) that have arrived by t
+   are handed to their runtimes, in order of arrival, with their arrival times;
+4. every runtime steps; its sync message and state go out over the simulated network;
+5. the commands drive the bodies over the period (kinematics, in sub-steps), and every
+   sub-step is checked for contacts between robots, walls, obstacles and spectators.
+
+Robots run on their own clocks (true time + offset). The plan is placed in the room at the
+world's `start` (every runtime gets it as `plan_origin`, the room being the shared map frame),
+and every robot starts on its start slot. Bodies do not push each other: a contact is recorded
+(once, when it begins) and the run goes on.
+
+Nothing here implements control or safety: that is all in `choreo_runtime`, the code the
+robots run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from choreo_runtime.plan import Plan
+from choreo_runtime.robot import Mode, RobotRuntime, RobotState, RuntimeConfig, StepOutput
+from choreo_runtime.safety import RuntimeEvent
+from choreo_runtime.sync import SyncMessage
+from numpy.typing import NDArray
+
+from choreolang.sim.contacts import Contact, ContactMonitor
+from choreolang.sim.kinematics import ActuatorConfig, Kinematics
+from choreolang.sim.lidar import (
+    Footprints,
+    LidarConfig,
+    Scan,
+    Segments,
+    cast,
+    height_classes,
+)
+from choreolang.sim.network import Network, NetworkConfig
+from choreolang.sim.world_state import WorldState
+from choreolang.world import World
+
+FloatArray = NDArray[np.float64]
+
+MODES = (Mode.WAITING, Mode.RUNNING, Mode.PAUSED, Mode.STOPPED, Mode.ERROR, Mode.REFUSED)
+"""Robot modes in the order of their codes in `Trace.modes`."""
+MODE_CODE = {mode: i for i, mode in enumerate(MODES)}
+
+
+class SimulationError(ValueError):
+    """A simulation that cannot be set up (bad parameters, a world that does not fit the plan)."""
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """How the simulation runs. LIDAR, actuators, network and clocks come from the world
+    unless given here."""
+
+    control_period_s: float = 0.1
+    """Control period of every robot (10 Hz)."""
+    substeps: int = 10
+    """Kinematic sub-steps per control period, each checked for contacts."""
+    robot_height_m: float = 1.0
+    """How tall the robots are to the LIDARs (thesis: 1 m)."""
+    lidar: LidarConfig | None = None
+    actuators: ActuatorConfig | None = None
+    network: NetworkConfig | None = None
+    clock_offsets_s: Mapping[str, float] | None = None
+    """Role → how far its clock is ahead of true time (s); absent roles: 0. None: the
+    world's."""
+    start_timeout_s: float = 30.0
+    """Give up if the robots have not all started this long after the simulation began."""
+    settle_s: float = 3.0
+    """Keep simulating this long after the plan's end (robots reach their last slots)."""
+    max_overtime_s: float = 60.0
+    """... and at most this much longer while a robot still moves or is off its last slot."""
+    settled_m: float = 0.05
+    """A robot this close to its last slot, and standing, has settled."""
+    runtime: RuntimeConfig | None = None
+    """The runtime configuration of every robot (its control period is set from here)."""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.control_period_s) and 0.0 < self.control_period_s <= 0.1):
+            raise SimulationError(
+                "control period must be in (0, 0.1] s (the robots run at 10 Hz or faster), "
+                f"got {self.control_period_s!r}"
+            )
+        if not (isinstance(self.substeps, int) and self.substeps >= 1):
+            raise SimulationError(f"substeps must be a whole number ≥ 1, got {self.substeps!r}")
+        for name in ("robot_height_m", "start_timeout_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise SimulationError(f"{name} must be positive, got {value!r}")
+        for name in ("settle_s", "max_overtime_s", "settled_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise SimulationError(f"{name} must be ≥ 0, got {value!r}")
+        for role, offset in (self.clock_offsets_s or {}).items():
+            if not math.isfinite(offset):
+                raise SimulationError(f"clock offset of {role} must be finite, got {offset!r}")
+
+
+def lidar_config(world: World) -> LidarConfig:
+    """The LIDAR of the world file."""
+    w = world.lidar
+    return LidarConfig(
+        rays=w.rays,
+        rate_hz=w.rate_hz,
+        latency_s=w.latency_s,
+        range_max_m=w.range_m,
+        layer_step_m=w.layer_m,
+    )
+
+
+def network_config(world: World) -> NetworkConfig:
+    """The network of the world file."""
+    n = world.network
+    return NetworkConfig(n.delay_s, n.jitter_s, n.loss, n.duplication)
+
+
+def actuator_config(world: World) -> ActuatorConfig:
+    """The actuators of the world file."""
+    a = world.actuators
+    return ActuatorConfig(a.lag_s, a.noise, a.sigma_v_m_s, a.sigma_omega_rad_s)
+
+
+@dataclass
+class Trace:
+    """What happened, one row per control step (true times `t_s`)."""
+
+    roles: tuple[str, ...]
+    t_s: list[float] = field(default_factory=list)
+    poses: list[FloatArray] = field(default_factory=list)
+    slots: list[FloatArray] = field(default_factory=list)
+    plan_times: list[FloatArray] = field(default_factory=list)
+    commands: list[FloatArray] = field(default_factory=list)
+    modes: list[list[int]] = field(default_factory=list)
+    blocked: list[list[bool]] = field(default_factory=list)
+    spectators: list[FloatArray] = field(default_factory=list)
+    present: list[tuple[bool, ...]] = field(default_factory=list)
+    events: list[tuple[float, str, RuntimeEvent]] = field(default_factory=list)
+    """(true time, role, event) of everything the runtimes announced."""
+    start_s: dict[str, float] = field(default_factory=dict)
+    """Role → true time of its agreed start instant."""
+    mode_reasons: dict[str, str | None] = field(default_factory=dict)
+
+    def arrays(self) -> dict[str, Any]:
+        """The per-step rows as numpy arrays (T, R, ...)."""
+        n = len(self.roles)
+        return {
+            "t_s": np.array(self.t_s),
+            "poses": np.array(self.poses).reshape(-1, n, 3),
+            "slots": np.array(self.slots).reshape(-1, n, 3),
+            "plan_times": np.array(self.plan_times).reshape(-1, n),
+            "commands": np.array(self.commands).reshape(-1, n, 2),
+            "modes": np.array(self.modes, dtype=np.int8).reshape(-1, n),
+            "blocked": np.array(self.blocked, dtype=bool).reshape(-1, n),
+        }
+
+
+ProgressCallback = Callable[[float, float], None]
+"""Called now and then with (simulated seconds done, expected total)."""
+StepCallback = Callable[["Simulation"], None]
+"""Called after every control step (the live view)."""
+
+
+class Simulation:
+    """One run of a plan in a world (see the module docstring)."""
+
+    def __init__(
+        self,
+        plan: Plan,
+        world: World,
+        *,
+        controller: str = "tracking",
+        seed: int = 0,
+        config: SimConfig | None = None,
+    ) -> None:
+        self.plan = plan
+        self.world = world
+        self.config = cfg = config or SimConfig()
+        self.roles = plan.roles
+        try:
+            self.world_state = WorldState(world, self.roles)
+        except ValueError as error:
+            raise SimulationError(str(error)) from None
+        clocks = (
+            dict(world.network.clock_offsets_s)
+            if cfg.clock_offsets_s is None
+            else dict(cfg.clock_offsets_s)
+        )
+        unknown = sorted(set(clocks) - set(self.roles))
+        if unknown:
+            raise SimulationError(
+                f"clock offsets name robots not in the plan: {', '.join(unknown)} "
+                f"(robots: {', '.join(self.roles)})"
+            )
+        self.lidar = cfg.lidar or lidar_config(world)
+        self.actuators = cfg.actuators or actuator_config(world)
+        self.network_config = cfg.network or network_config(world)
+        # The trace keeps what the simulation needs: the runtimes need not keep records too.
+        # Each robot knows its drive's lag, as a real robot's configuration would say it.
+        runtime_config = dataclasses.replace(
+            cfg.runtime or RuntimeConfig(),
+            control_period_s=cfg.control_period_s,
+            actuator_lag_s=self.actuators.lag_s,
+            keep_record=False,
+        )
+        origin = world.start
+        try:
+            self.runtimes = [
+                RobotRuntime(plan, role, controller, plan_origin=origin, config=runtime_config)
+                for role in self.roles
+            ]
+        except ValueError as error:  # an unknown controller, say
+            raise SimulationError(str(error)) from None
+        self.controller = controller
+        self.seed = seed
+        rng = np.random.default_rng(seed)
+        starts = []
+        for role in self.roles:
+            x, y, th = plan.robots[role].start_pose
+            starts.append(world.to_world(x, y, th))
+        specs = [plan.robots[r] for r in self.roles]
+        self.lengths = np.array([s.length_m for s in specs])
+        self.widths = np.array([s.width_m for s in specs])
+        self.heights = np.full(len(specs), cfg.robot_height_m)
+        self.body = Kinematics(
+            starts,
+            self.actuators,
+            np.random.default_rng(rng.integers(2**63)),
+            0.5 * np.hypot(self.lengths, self.widths),
+        )
+        self.network: Network[SyncMessage | RobotState] = Network(
+            self.network_config, int(rng.integers(2**63))
+        )
+        self._footprints = Footprints(self.lengths, self.widths, self.heights)
+        self.contacts = ContactMonitor(self.roles, self.lengths, self.widths, self.world_state)
+        ws = self.world_state
+        self._height_classes = height_classes(
+            np.concatenate(
+                [
+                    ws.walls.height_m,
+                    [o.segments.height_m[0] for o in ws.obstacles if len(o.segments)],
+                    ws.spectator_heights,
+                    self.heights,
+                ]
+            )
+        )
+        self.offsets = np.array([float(clocks.get(r, 0.0)) for r in self.roles])
+        self.trace = Trace(self.roles)
+        self.t_s = 0.0
+        self.step_index = 0
+        self.formation_start_s: float | None = None
+        """True time of the earliest agreed start: plan time 0 of the world."""
+        self.wall_time_s = 0.0
+        self._clouds: list[tuple[float, int, float, NDArray[np.float32]]] = []
+        self._next_scan_s = 0.0
+        self.last_outputs: list[StepOutput] = []
+        self.last_scan: Scan | None = None
+        """The newest LIDAR scan of every robot (for a live view)."""
+        self._role_index = {role: i for i, role in enumerate(self.roles)}
+        self.done_reason: str | None = None
+
+    # --- clocks -----------------------------------------------------------------------------
+
+    def world_time(self, t_s: float) -> float:
+        """Plan time of the world (events, spectators) at true time t; −inf before any start
+        is agreed."""
+        if self.formation_start_s is None:
+            return -math.inf
+        return t_s - self.formation_start_s
+
+    # --- one control step -------------------------------------------------------------------
+
+    def step(self) -> None:
+        """Advance the simulation by one control period."""
+        cfg = self.config
+        t = self.t_s
+        offsets = self.offsets
+        wt = self.world_time(t)
+        ws = self.world_state
+        present = ws.present(wt)
+        spectators = ws.spectator_positions(wt)
+        poses = self.body.poses
+        for i, rt in enumerate(self.runtimes):
+            x, y, th = poses[i]
+            rt.on_pose(t + offsets[i], float(x), float(y), float(th))
+        if t + 1e-9 >= self._next_scan_s:
+            self._scan(t, poses, present, spectators)
+            self._next_scan_s += self.lidar.period_s
+        self._deliver_clouds(t)
+        self._deliver_messages(t)
+        outputs = []
+        for i, rt in enumerate(self.runtimes):
+            out = rt.step(t + offsets[i])
+            outputs.append(out)
+            recipients = None
+            if out.sync_message is not None:
+                recipients = [r for r in self.roles if r != rt.role]
+                self.network.broadcast(t, rt.role, recipients, out.sync_message)
+            if out.state is not None:
+                recipients = recipients or [r for r in self.roles if r != rt.role]
+                self.network.broadcast(t, rt.role, recipients, out.state)
+            for event in out.events:
+                self.trace.events.append((t, rt.role, event))
+        self.last_outputs = outputs
+        self._note_starts()
+        self._record(t, outputs, spectators, present)
+        commands = np.array([(o.command.v_m_s, o.command.omega_rad_s) for o in outputs])
+        motion = self.body.advance(commands, cfg.control_period_s, cfg.substeps)
+        t_next = t + cfg.control_period_s
+        after = ws.spectator_positions(self.world_time(t_next))
+        self.contacts.update(t, motion, present, spectators, after)
+        self.step_index += 1
+        self.t_s = round((self.step_index) * cfg.control_period_s, 9)
+
+    def _scan(
+        self, t: float, poses: FloatArray, present: tuple[bool, ...], spectators: FloatArray
+    ) -> None:
+        ws = self.world_state
+        segments = Segments.concat(
+            [
+                ws.static_segments(present),
+                ws.spectator_segments(spectators),
+                self._footprints.segments(poses),
+            ]
+        )
+        scan = cast(poses, segments, self.lidar, self._height_classes)
+        self.last_scan = scan
+        arrival = t + self.lidar.latency_s
+        for i, cloud in enumerate(scan.clouds()):
+            self._clouds.append((arrival, i, t, cloud))
+
+    def _deliver_clouds(self, t: float) -> None:
+        if not self._clouds or self._clouds[0][0] > t + 1e-9:
+            return
+        due = [c for c in self._clouds if c[0] <= t + 1e-9]
+        self._clouds = [c for c in self._clouds if c[0] > t + 1e-9]
+        for arrival, i, stamp, cloud in due:
+            role = self.roles[i]
+            if self.world_state.lidar_silent(role, self.world_time(arrival)):
+                continue
+            off = self.offsets[i]
+            self.runtimes[i].on_cloud(arrival + off, stamp + off, cloud)
+
+    def _deliver_messages(self, t: float) -> None:
+        index = self._role_index
+        for delivery in self.network.due(t):
+            i = index[delivery.recipient]
+            msg = delivery.payload
+            if isinstance(msg, SyncMessage):
+                self.runtimes[i].on_sync_message(delivery.t_s + self.offsets[i], msg)
+            else:
+                self.runtimes[i].on_teammate_state(msg)
+
+    def _note_starts(self) -> None:
+        for i, rt in enumerate(self.runtimes):
+            role = rt.role
+            start = rt.sync.start_s
+            if start is not None and role not in self.trace.start_s:
+                true_start = start - float(self.offsets[i])
+                self.trace.start_s[role] = true_start
+                if self.formation_start_s is None or true_start < self.formation_start_s:
+                    self.formation_start_s = true_start
+
+    def _record(
+        self,
+        t: float,
+        outputs: list[StepOutput],
+        spectators: FloatArray,
+        present: tuple[bool, ...],
+    ) -> None:
+        tr = self.trace
+        nan3 = (math.nan, math.nan, math.nan)
+        tr.t_s.append(t)
+        tr.poses.append(self.body.poses.copy())
+        tr.slots.append(np.array([o.record.slot or nan3 for o in outputs]))
+        tr.plan_times.append(
+            np.array(
+                [
+                    math.nan if o.record.plan_time_s is None else o.record.plan_time_s
+                    for o in outputs
+                ]
+            )
+        )
+        tr.commands.append(np.array([(o.command.v_m_s, o.command.omega_rad_s) for o in outputs]))
+        tr.modes.append([MODE_CODE[o.record.mode] for o in outputs])
+        tr.blocked.append([o.record.blocked for o in outputs])
+        tr.spectators.append(spectators)
+        tr.present.append(present)
+
+    # --- the run ----------------------------------------------------------------------------
+
+    @property
+    def all_started(self) -> bool:
+        """Whether every robot's start instant is known."""
+        return len(self.trace.start_s) == len(self.roles)
+
+    def _finished(self) -> bool:
+        cfg = self.config
+        t = self.t_s
+        if not self.all_started:
+            if any(rt.mode == Mode.REFUSED for rt in self.runtimes) and t > 1.0:
+                waiting = [rt for rt in self.runtimes if rt.mode == Mode.WAITING]
+                if not waiting:
+                    self.done_reason = "refused"
+                    return True
+            if t >= cfg.start_timeout_s:
+                self.done_reason = "did not start"
+                return True
+            return False
+        end = max(self.trace.start_s.values()) + self.plan.duration
+        if t < end + cfg.settle_s:
+            return False
+        if t >= end + cfg.settle_s + cfg.max_overtime_s:
+            self.done_reason = "overtime"
+            return True
+        return self._settled()
+
+    def _settled(self) -> bool:
+        cfg = self.config
+        for i, rt in enumerate(self.runtimes):
+            if rt.mode != Mode.RUNNING:
+                continue
+            if abs(self.body.velocities[i, 0]) > 0.01 or abs(self.body.velocities[i, 1]) > 0.01:
+                return False
+            slot = rt.slot_world(self.plan.duration)
+            if slot is None:
+                continue
+            x, y, _ = self.body.poses[i]
+            if math.hypot(slot[0] - x, slot[1] - y) > cfg.settled_m:
+                return False
+        self.done_reason = "settled"
+        return True
+
+    def expected_duration_s(self) -> float:
+        """A guess of the whole run's simulated length (for a progress bar)."""
+        start = max(self.trace.start_s.values()) if self.all_started else 6.0
+        return float(start + self.plan.duration + self.config.settle_s)
+
+    def run(
+        self,
+        progress: ProgressCallback | None = None,
+        on_step: StepCallback | None = None,
+    ) -> Trace:
+        """Step until the plan is done and the robots have settled (or gave up); the trace.
+
+        `wall_time_s` is the time of this loop alone.
+        """
+        clock = time.perf_counter
+        began = clock()
+        excluded = 0.0
+        while not self._finished():
+            self.step()
+            if on_step is not None or (progress is not None and self.step_index % 50 == 0):
+                pause = clock()
+                if on_step is not None:
+                    on_step(self)
+                if progress is not None and self.step_index % 50 == 0:
+                    progress(self.t_s, self.expected_duration_s())
+                excluded += clock() - pause
+        self.wall_time_s = clock() - began - excluded
+        for rt in self.runtimes:
+            self.trace.mode_reasons[rt.role] = rt.reason
+        return self.trace
+
+    @property
+    def contact_list(self) -> list[Contact]:
+        """Every contact, in time order."""
+        return sorted(self.contacts.contacts, key=lambda c: c.t_s)

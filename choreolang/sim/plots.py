@@ -1,0 +1,430 @@
+"""Pictures of a run: the room from above with every robot's path (like thesis fig. 7.6), the
+commanded speeds and the distances over time (like fig. 7.5), and an animation.
+
+matplotlib is imported only here, with the Agg backend unless a live view asked for another:
+simulating needs no display. Files go directly into the output directory: `paths.png`,
+`speeds.png`, and `animation.gif` (Pillow, which comes with matplotlib) or `animation.mp4`
+where ffmpeg is installed and asked for (the GIF is written with Pillow, which comes with
+matplotlib).
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from choreolang.sim.engine import Simulation
+
+PATHS_PNG = "paths.png"
+SPEEDS_PNG = "speeds.png"
+ANIMATION_GIF = "animation.gif"
+ANIMATION_MP4 = "animation.mp4"
+
+
+def _pyplot(backend: str = "Agg") -> Any:
+    import matplotlib
+
+    if backend:
+        matplotlib.use(backend, force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _colours(n: int) -> list[Any]:
+    import matplotlib
+
+    cmap = matplotlib.colormaps["tab10" if n <= 10 else "turbo"]
+    return [cmap(i % 10) if n <= 10 else cmap(i / max(n - 1, 1)) for i in range(n)]
+
+
+def _footprint(x: float, y: float, theta: float, length: float, width: float) -> NDArray[Any]:
+    c, s = math.cos(theta), math.sin(theta)
+    local = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1], [1, 1]]) * [length / 2, width / 2]
+    return np.column_stack(
+        [x + c * local[:, 0] - s * local[:, 1], y + s * local[:, 0] + c * local[:, 1]]
+    )
+
+
+def _draw_world(ax: Any, sim: Simulation, present: tuple[bool, ...] | None = None) -> None:
+    """Room walls and obstacles (dashed: not there all the time, or absent at `present`)."""
+    ws = sim.world_state
+    if ws.room_polygon is not None:
+        outline = np.vstack([ws.room_polygon, ws.room_polygon[:1]])
+        ax.plot(outline[:, 0], outline[:, 1], color="black", lw=2.0)
+    for k, obstacle in enumerate(ws.obstacles):
+        pts = np.array(sim.world.obstacles[k].points)
+        if obstacle.polygon is not None:
+            pts = np.vstack([pts, pts[:1]])
+        always = ws.world.presence_s(obstacle.name) == ((0.0, math.inf),)
+        here = True if present is None else present[k]
+        if not here:
+            ax.plot(pts[:, 0], pts[:, 1], color="0.6", lw=1.0, ls=":")
+            continue
+        if obstacle.polygon is not None:
+            ax.fill(pts[:, 0], pts[:, 1], color="0.35" if always else "0.6", alpha=0.8)
+        ax.plot(pts[:, 0], pts[:, 1], color="black", lw=1.5, ls="-" if always else "--")
+        if present is None:
+            cx, cy = pts[:-1].mean(axis=0) if obstacle.polygon is not None else pts.mean(axis=0)
+            ax.annotate(
+                obstacle.name,
+                (cx, cy),
+                fontsize=7,
+                ha="center",
+                va="center",
+                color="white" if obstacle.polygon is not None else "black",
+            )
+
+
+def _title(sim: Simulation) -> str:
+    return f"{sim.world.name} · {sim.controller} controller · seed {sim.seed}"
+
+
+def plot_paths(sim: Simulation, path: Path) -> Path:
+    """The room from above: walls, obstacles, spectators' walks, every robot's path (solid)
+    over its slot's (dashed), footprints at start and end, contacts and stops marked."""
+    plt = _pyplot()
+    from choreolang.sim.metrics import plan_times_of, show_slots
+
+    data = sim.trace.arrays()
+    poses = data["poses"]
+    show_t = plan_times_of(sim, data["t_s"])
+    slots = np.where((show_t >= 0.0)[:, None, None], show_slots(sim, show_t), np.nan)
+    roles = sim.roles
+    colours = _colours(len(roles))
+    fig, ax = plt.subplots(figsize=(8, 8), dpi=110)
+    _draw_world(ax, sim)
+    for spectator in sim.world.spectators:
+        walk = np.array(spectator.path)
+        ax.plot(walk[:, 0], walk[:, 1], color="tab:purple", lw=1.0, ls="-.", alpha=0.7)
+        ax.plot(*walk[0], marker="o", color="tab:purple", ms=5)
+        ax.annotate(
+            spectator.name,
+            walk[0],
+            fontsize=7,
+            color="tab:purple",
+            xytext=(4, 4),
+            textcoords="offset points",
+        )
+    legend = len(roles) <= 12
+    for i, role in enumerate(roles):
+        colour = colours[i]
+        ok = np.isfinite(slots[:, i, 0])
+        ax.plot(slots[ok, i, 0], slots[ok, i, 1], color=colour, lw=0.8, ls="--", alpha=0.6)
+        ax.plot(
+            poses[:, i, 0], poses[:, i, 1], color=colour, lw=1.6, label=role if legend else None
+        )
+        spec = sim.plan.robots[role]
+        for k, alpha in ((0, 0.35), (-1, 0.9)):
+            x, y, th = poses[k, i]
+            box = _footprint(x, y, th, spec.length_m, spec.width_m)
+            ax.fill(box[:, 0], box[:, 1], color=colour, alpha=alpha * 0.5)
+            ax.plot(box[:, 0], box[:, 1], color=colour, lw=0.8, alpha=alpha)
+    t = data["t_s"]
+    index = {role: i for i, role in enumerate(roles)}
+    blocked = data["blocked"]
+    for i in range(len(roles)):
+        starts = np.nonzero(np.diff(np.concatenate([[0], blocked[:, i].astype(int)])) == 1)[0]
+        for k in starts:
+            ax.plot(
+                poses[k, i, 0],
+                poses[k, i, 1],
+                marker="s",
+                color="darkorange",
+                ms=6,
+                mfc="none",
+                mew=1.5,
+            )
+    from choreo_runtime.robot import Mode
+
+    from choreolang.sim.engine import MODE_CODE
+
+    faulted = data["modes"] == MODE_CODE[Mode.ERROR]
+    for i in range(len(roles)):
+        if faulted[:, i].any():
+            k = int(np.argmax(faulted[:, i]))
+            ax.plot(
+                poses[k, i, 0], poses[k, i, 1], marker="o", color="red", ms=9, mfc="none", mew=2.0
+            )
+    for contact in sim.contact_list:
+        k = int(np.clip(np.searchsorted(t, contact.t_s), 0, len(t) - 1))
+        x, y = poses[k, index[contact.a], :2]
+        ax.plot(x, y, marker="x", color="red", ms=10, mew=2.5)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(True, lw=0.3, alpha=0.5)
+    ax.set_title(f"Paths (solid) and slots (dashed) — {_title(sim)}", fontsize=9)
+    handles = []
+    if legend:
+        handles = ax.get_legend_handles_labels()[0]
+    from matplotlib.lines import Line2D
+
+    handles += [
+        Line2D([], [], marker="s", color="darkorange", mfc="none", ls="", label="obstacle stop"),
+        Line2D([], [], marker="o", color="red", mfc="none", mew=2, ls="", label="fault"),
+        Line2D([], [], marker="x", color="red", mew=2, ls="", label="contact"),
+    ]
+    ax.legend(handles=handles, fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def plot_speeds(sim: Simulation, path: Path) -> Path:
+    """Over plan time: commanded v and ω per robot; the distance of each formation pair
+    against its planned distance (the thesis measure); each robot's distance from its slot."""
+    from choreolang.sim.metrics import leader_codes, plan_times_of, show_slots
+
+    plt = _pyplot()
+    data = sim.trace.arrays()
+    t = plan_times_of(sim, data["t_s"])
+    poses, cmd = data["poses"], data["commands"]
+    slots = show_slots(sim, t)
+    roles = sim.roles
+    colours = _colours(len(roles))
+    fig, axes = plt.subplots(4, 1, figsize=(10, 10), dpi=100, sharex=True)
+    started = t >= 0.0
+    legend = len(roles) <= 12
+    for i, role in enumerate(roles):
+        axes[0].plot(
+            t[started], cmd[started, i, 0], color=colours[i], lw=1.0, label=role if legend else None
+        )
+        axes[1].plot(t[started], cmd[started, i, 1], color=colours[i], lw=1.0)
+        err = np.hypot(poses[:, i, 0] - slots[:, i, 0], poses[:, i, 1] - slots[:, i, 1])
+        axes[3].plot(t[started], err[started], color=colours[i], lw=1.0)
+    axes[0].set_ylabel("commanded v (m/s)")
+    axes[1].set_ylabel("commanded ω (rad/s)")
+    axes[3].set_ylabel("distance from slot (m)")
+    if legend:
+        axes[0].legend(fontsize=7, ncol=min(len(roles), 6), loc="upper right")
+    # Formation pairs: the nearest neighbour of each robot within its formation (a handful
+    # of lines however large the fleet).
+    leaders = leader_codes(sim, np.repeat(t[:, None], len(roles), axis=1))
+    shown = 0
+    for i in range(len(roles)):
+        for j in range(i + 1, len(roles)):
+            together = started & (leaders[:, i] == leaders[:, j])
+            if not together.any() or shown >= 6:
+                continue
+            actual = np.hypot(*(poses[:, i, :2] - poses[:, j, :2]).T)
+            planned = np.hypot(*(slots[:, i, :2] - slots[:, j, :2]).T)
+            actual = np.where(together, actual, np.nan)
+            planned = np.where(together, planned, np.nan)
+            line = axes[2].plot(t, actual, lw=1.2, label=f"{roles[i]}–{roles[j]}")[0]
+            axes[2].plot(t, planned, lw=0.8, ls="--", color=line.get_color())
+            shown += 1
+    axes[2].set_ylabel("distance between robots (m)\nactual — planned - -")
+    axes[2].ticklabel_format(axis="y", useOffset=False)
+    if shown:
+        axes[2].legend(fontsize=7, loc="upper right")
+    for ax in axes:
+        ax.grid(True, lw=0.3, alpha=0.5)
+    axes[-1].set_xlabel("plan time (s)")
+    axes[0].set_title(f"Commanded speeds and distances — {_title(sim)}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def write_plots(sim: Simulation, out_dir: Path) -> list[Path]:
+    """The PNGs of a finished run, in `out_dir`."""
+    return [plot_paths(sim, out_dir / PATHS_PNG), plot_speeds(sim, out_dir / SPEEDS_PNG)]
+
+
+class _Scene:
+    """The artists of one animated (or live) picture of the run."""
+
+    def __init__(self, sim: Simulation, ax: Any) -> None:
+        self.sim = sim
+        self.ax = ax
+        self.roles = sim.roles
+        self.colours = _colours(len(self.roles))
+        self.bodies = [ax.fill([], [], color=c, alpha=0.6, zorder=3)[0] for c in self.colours]
+        self.trails = [ax.plot([], [], color=c, lw=1.0, zorder=2)[0] for c in self.colours]
+        self.spectators: list[Any] = []
+        import matplotlib.patches as patches
+
+        for spectator in sim.world.spectators:
+            circle = patches.Circle(
+                (0, 0), spectator.radius_m, color="tab:purple", alpha=0.7, zorder=4
+            )
+            ax.add_patch(circle)
+            self.spectators.append(circle)
+        self.obstacles: list[Any] = []
+        for obstacle in sim.world_state.obstacles:
+            pts = np.array([*obstacle.start, obstacle.end[-1]])
+            if obstacle.polygon is not None:
+                artist = ax.fill(pts[:, 0], pts[:, 1], color="0.35", zorder=1)[0]
+            else:
+                artist = ax.plot(pts[:, 0], pts[:, 1], color="black", lw=2, zorder=1)[0]
+            self.obstacles.append(artist)
+        self.clock = ax.text(0.01, 0.99, "", transform=ax.transAxes, va="top", fontsize=8)
+
+    def draw(
+        self,
+        poses: NDArray[Any],
+        trail: NDArray[Any],
+        t_plan: float,
+        present: Any,
+        spectators: NDArray[Any],
+        blocked: Any,
+    ) -> list[Any]:
+        for i, role in enumerate(self.roles):
+            spec = self.sim.plan.robots[role]
+            x, y, theta = (float(v) for v in poses[i])
+            box = _footprint(x, y, theta, spec.length_m, spec.width_m)
+            self.bodies[i].set_xy(box)
+            self.bodies[i].set_edgecolor("darkorange" if blocked[i] else "none")
+            self.bodies[i].set_linewidth(2.0 if blocked[i] else 0.0)
+            self.trails[i].set_data(trail[:, i, 0], trail[:, i, 1])
+        for circle, p in zip(self.spectators, spectators, strict=True):
+            circle.center = (float(p[0]), float(p[1]))
+        for artist, here in zip(self.obstacles, present, strict=True):
+            artist.set_visible(bool(here))
+        self.clock.set_text(f"t = {t_plan:6.1f} s")
+        return self.artists
+
+    @property
+    def artists(self) -> list[Any]:
+        """Everything that changes from frame to frame."""
+        return [*self.obstacles, *self.trails, *self.bodies, *self.spectators, self.clock]
+
+
+def _frame_limits(sim: Simulation, poses: NDArray[Any]) -> tuple[float, float, float, float]:
+    ws = sim.world_state
+    pts: list[NDArray[Any]] = [poses[..., :2].reshape(-1, 2)]
+    if ws.room_polygon is not None:
+        pts.append(ws.room_polygon)
+    for o in ws.obstacles:
+        pts.append(o.start)
+    for s in sim.world.spectators:
+        pts.append(np.array(s.path))
+    allp = np.concatenate(pts)
+    lo, hi = allp.min(axis=0) - 1.0, allp.max(axis=0) + 1.0
+    return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
+
+
+def write_animation(
+    sim: Simulation,
+    out_dir: Path,
+    *,
+    fps: int = 10,
+    seconds_per_frame: float = 0.5,
+    max_frames: int = 240,
+    mp4: bool = False,
+) -> Path:
+    """An animation of the run from above: GIF (Pillow), or MP4 when `mp4` and ffmpeg exist.
+
+    One frame per `seconds_per_frame` of simulated time (fewer for long runs: at most
+    `max_frames`), played at `fps`.
+    """
+    plt = _pyplot()
+    from matplotlib import animation
+
+    data = sim.trace.arrays()
+    poses = data["poses"]
+    from choreolang.sim.metrics import plan_times_of
+
+    t = plan_times_of(sim, data["t_s"])
+    begin = int(np.searchsorted(t, -0.5))  # from just before the start
+    steps = np.arange(begin, len(t))
+    stride = max(1, round(seconds_per_frame / sim.config.control_period_s))
+    if len(steps) / stride > max_frames:
+        stride = math.ceil(len(steps) / max_frames)
+    frames = steps[::stride]
+    fig, ax = plt.subplots(figsize=(6, 6), dpi=80)
+    x0, x1, y0, y1 = _frame_limits(sim, poses[begin:])
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+    ax.grid(True, lw=0.3, alpha=0.4)
+    _draw_world(ax, sim, present=tuple(False for _ in sim.world_state.obstacles))
+    scene = _Scene(sim, ax)
+    ax.set_title(_title(sim), fontsize=8)
+    spectators = sim.trace.spectators
+    present = sim.trace.present
+    blocked = data["blocked"]
+
+    def update(k: int) -> list[Any]:
+        return scene.draw(
+            poses[k], poses[begin : k + 1], float(t[k]), present[k], spectators[k], blocked[k]
+        )
+
+    if mp4 and shutil.which("ffmpeg"):
+        anim = animation.FuncAnimation(fig, update, frames=frames, blit=False)
+        out = out_dir / ANIMATION_MP4
+        anim.save(str(out), writer=animation.FFMpegWriter(fps=fps))
+        plt.close(fig)
+        return out
+    # GIF: the static picture (axes, walls, grid) is drawn once and only the moving artists
+    # are drawn over it for each frame — ten times faster than redrawing every frame.
+    from PIL import Image
+
+    for artist in scene.artists:
+        artist.set_animated(True)
+    fig.canvas.draw()
+    background = fig.canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for k in frames:
+        fig.canvas.restore_region(background)
+        for artist in update(int(k)):
+            if artist.get_visible():
+                ax.draw_artist(artist)
+        rgba = np.asarray(fig.canvas.buffer_rgba())
+        images.append(Image.fromarray(rgba[..., :3].copy()).quantize(colors=64))
+    plt.close(fig)
+    out = out_dir / ANIMATION_GIF
+    images[0].save(out, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
+    return out
+
+
+class LiveView:
+    """A window that shows the run as it happens (`choreo simulate --realtime`)."""
+
+    def __init__(self, sim: Simulation) -> None:
+        plt = _pyplot(backend="")
+        self.plt = plt
+        self.sim = sim
+        self.fig, self.ax = plt.subplots(figsize=(7, 7))
+        x0, x1, y0, y1 = _frame_limits(sim, sim.body.poses[None])
+        pad = 6.0 if sim.world_state.room_polygon is None else 0.0
+        self.ax.set_xlim(x0 - pad, x1 + pad)
+        self.ax.set_ylim(y0 - pad, y1 + pad)
+        self.ax.set_aspect("equal")
+        _draw_world(self.ax, sim, present=tuple(False for _ in sim.world_state.obstacles))
+        self.scene = _Scene(sim, self.ax)
+        self.trail: list[NDArray[Any]] = []
+        plt.ion()
+        plt.show(block=False)
+
+    def update(self, sim: Simulation) -> None:
+        """Draw the newest step."""
+        tr = sim.trace
+        self.trail.append(tr.poses[-1])
+        if len(self.trail) % 2:
+            return  # 5 frames per second are plenty
+        t_plan = sim.world_time(tr.t_s[-1])
+        self.scene.draw(
+            tr.poses[-1],
+            np.array(self.trail),
+            t_plan if math.isfinite(t_plan) else -1.0,
+            tr.present[-1],
+            tr.spectators[-1],
+            tr.blocked[-1],
+        )
+        self.fig.canvas.draw_idle()
+        self.plt.pause(0.001)
+
+    @property
+    def open(self) -> bool:
+        """Whether the window is still open."""
+        return bool(self.plt.fignum_exists(self.fig.number))

@@ -1,0 +1,282 @@
+"""The simulator's behaviour: the issue's must-shows, on the compiled plans of the thesis's
+listings (or, while there is no compiler, on the hand-built stand-ins of tests/sim_plans.py),
+in the example worlds."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from choreo_runtime.robot import Mode
+from choreo_runtime.safety import STOP_SENTENCE
+
+from choreolang.cli import main
+from choreolang.sim import ActuatorConfig, SimConfig, SimulationError, simulate
+from choreolang.sim.metrics import METRIC_KEYS
+from choreolang.world import load_world
+from tests.sim_plans import compiled, listing_7_1, listing_7_2
+
+WORLDS = Path(__file__).resolve().parent.parent / "examples" / "worlds"
+
+
+@pytest.fixture(scope="module")
+def plan_7_1():
+    return compiled("thesis-7.1") or listing_7_1()
+
+
+@pytest.fixture(scope="module")
+def plan_7_2():
+    return compiled("thesis-7.2") or listing_7_2()
+
+
+@pytest.fixture(scope="module")
+def room():
+    return load_world("thesis-room")
+
+
+# --- formation keeping: Listings 7.1 and 7.2 --------------------------------------------------
+
+
+@pytest.mark.parametrize("listing", ["plan_7_1", "plan_7_2"])
+def test_tracking_keeps_the_formation_within_3_cm_and_the_thesis_follower_runs_beside_it(
+    listing, request, room
+):
+    plan = request.getfixturevalue(listing)
+    ours = simulate(plan, room, controller="tracking", seed=1).metrics
+    thesis = simulate(plan, room, controller="thesis", seed=1).metrics
+    assert ours["formation"]["max_pair_error_m"] <= 0.03
+    assert ours["collisions"] == [] and ours["stops"] == []
+    # The baseline on the same plan and world: it keeps the shape far less well.
+    assert thesis["run"]["controller"] == "thesis"
+    assert thesis["formation"]["max_pair_error_m"] > 3 * ours["formation"]["max_pair_error_m"]
+
+
+@pytest.mark.parametrize("listing", ["plan_7_1", "plan_7_2"])
+def test_with_03_s_actuator_lag_and_noise_tracking_stays_within_6_cm(listing, request, room):
+    # The runtimes are told the world's actuator lag and predict their poses over it.
+    plan = request.getfixturevalue(listing)
+    lagging = SimConfig(actuators=ActuatorConfig(lag_s=0.3, noise=True))
+    metrics = simulate(plan, room, seed=1, config=lagging).metrics
+    assert metrics["formation"]["max_pair_error_m"] <= 0.06
+    assert metrics["collisions"] == []
+
+
+def test_lag_and_noise_make_the_formation_worse_but_not_broken(plan_7_1, room):
+    ideal = simulate(plan_7_1, room, seed=1).metrics["formation"]
+    lagging = SimConfig(actuators=ActuatorConfig(lag_s=0.3, noise=True))
+    real = simulate(plan_7_1, room, seed=1, config=lagging).metrics
+    assert real["formation"]["max_pair_error_m"] > 5 * ideal["max_pair_error_m"]
+    assert real["formation"]["max_pair_error_m"] < 0.3
+    assert real["collisions"] == []
+
+
+def test_the_same_seed_gives_the_same_run(plan_7_1, room):
+    noisy = SimConfig(actuators=ActuatorConfig(lag_s=0.1, noise=True))
+    a = simulate(plan_7_1, room, seed=7, config=noisy).metrics
+    b = simulate(plan_7_1, room, seed=7, config=noisy).metrics
+    c = simulate(plan_7_1, room, seed=8, config=noisy).metrics
+    for m in (a, b, c):
+        for key in ("wall_time_s", "speedup"):
+            m.pop(key)
+    assert a == b
+    assert a["formation"] != c["formation"]
+
+
+# --- safety: a box, a spectator, a LIDAR dropout ----------------------------------------------
+
+
+def test_a_box_on_r1s_path_stops_it_040_m_away_it_speaks_beeps_and_goes_on_once_removed(
+    plan_7_1,
+):
+    world = load_world(WORLDS / "sim-box-on-path.toml")
+    result = simulate(plan_7_1, world, seed=1)
+    m = result.metrics
+    assert m["collisions"] == []
+    assert m["min_clearance_m"]["obstacles"] >= 0.40
+    (stop,) = m["stops"]
+    assert stop["robot"] == "R1" and stop["reason"] == "obstacle" and stop["ended"]
+    said = [a for a in m["announcements"] if a["robot"] == "R1"]
+    assert said[0]["kind"] == "say" and said[0]["text"] == STOP_SENTENCE
+    beeps = [a["t"] for a in said if a["kind"] == "beep"]
+    assert len(beeps) >= 3
+    assert np.diff([said[0]["t"], *beeps]) == pytest.approx(3.0)
+    cleared = [a["t"] for a in said if a["kind"] == "clear"]
+    assert cleared and 22.0 <= cleared[0] <= 22.5  # the box goes at plan time 22 s
+    # ... and R1 drove on to its last slot, where the box had been.
+    sim = result.simulation
+    last_slot = sim.world.to_world(*plan_7_1.slot_pose("R1", plan_7_1.duration))
+    assert math.dist(sim.body.poses[0, :2], last_slot[:2]) < 0.05
+    assert result.ok
+
+
+def test_a_spectator_crossing_ahead_of_the_formation_at_12_m_s_touches_no_robot(plan_7_1):
+    world = load_world(WORLDS / "sim-spectator-crossing.toml")
+    assert world.spectators[0].speed_m_s == 1.2
+    m = simulate(plan_7_1, world, seed=1).metrics
+    assert m["collisions"] == []
+    assert m["min_clearance_m"]["spectators"] > 0.0
+    assert m["stops"] and all(s["ended"] for s in m["stops"])  # she was waited for
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="choreo_runtime's stop lanes reach 0.15 m beyond the robot's sides, less than a "
+    "person walks at 1.2 m/s in the 0.3 s LIDAR lag: she reaches the bumper before the robot "
+    "can know (a 0.51 m margin passes these crossings) — runtime change requested",
+)
+@pytest.mark.parametrize("crosses_at_s", [6.5, 7.0, 7.5])
+def test_a_spectator_crossing_just_ahead_of_the_robots_touches_none_while_it_moves(
+    crosses_at_s,
+):
+    plan_7_1 = compiled("thesis-7.1")
+    if plan_7_1 is None:
+        pytest.skip("the crossing times are those of the compiled plan: needs the compiler")
+    world = load_world(WORLDS / "sim-spectator-crossing.toml")
+    walker = dataclasses.replace(world.spectators[0], start_s=crosses_at_s)
+    world = dataclasses.replace(world, spectators=(walker,))
+    m = simulate(plan_7_1, world, seed=1).metrics
+    moving = [c for c in m["collisions"] if c["speeds"].get(c["a"], 0.0) > 0.01]
+    assert moving == []
+
+
+def test_a_lidar_dropout_stops_the_robot_within_one_control_period_in_its_error_state(
+    plan_7_1,
+):
+    world = load_world(WORLDS / "sim-lidar-dropout.toml")
+    result = simulate(plan_7_1, world, seed=1)
+    m, sim = result.metrics, result.simulation
+    (error,) = m["errors"]
+    assert error["robot"] == "R2" and "no LIDAR cloud" in error["reason"]
+    # The last cloud arrives before plan time 6 s; the limit is 0.3 s after it.
+    dropout_at, period = 6.0, sim.config.control_period_s
+    assert dropout_at + 0.3 <= error["t"] <= dropout_at + 0.3 + period + 1e-6
+    data = sim.trace.arrays()
+    after = data["t_s"] - sim.formation_start_s >= error["t"] - 1e-9
+    assert np.all(data["commands"][after, 1] == 0.0)  # R2 commands nothing any more
+    assert sim.runtimes[1].mode == Mode.ERROR and m["robots"]["R2"]["error"]
+    assert m["robots"]["R1"]["mode"] == Mode.RUNNING
+    assert not result.ok and "R2 entered its error state" in result.failures[0]
+
+
+# --- the sync protocol over the simulated network --------------------------------------------
+
+
+def test_the_start_sync_over_a_lossy_jittery_network_starts_everyone_together(plan_7_2):
+    world = load_world(WORLDS / "sim-lossy-network.toml")  # 20 % loss, 200 ms jitter
+    assert (world.network.loss, world.network.jitter_s) == (0.2, 0.2)
+    result = simulate(plan_7_2, world, seed=3)
+    m = result.metrics
+    assert m["run"]["network"]["lost"] > 0.15 * m["run"]["network"]["sent"]
+    assert m["run"]["network"]["duplicated"] > 0
+    assert all(r["started"] for r in m["robots"].values())
+    assert m["start_skew_s"] <= 0.01
+    assert result.ok
+
+
+def test_a_clock_offset_within_the_tolerance_is_a_start_skew_of_that_offset(plan_7_1, room):
+    offset = SimConfig(clock_offsets_s={"R2": 0.015})
+    m = simulate(plan_7_1, room, seed=1, config=offset).metrics
+    assert m["start_skew_s"] == pytest.approx(0.015, abs=1e-6)
+
+
+def test_a_clock_offset_beyond_the_tolerance_keeps_every_robot_from_starting(plan_7_1, room):
+    offset = SimConfig(clock_offsets_s={"R2": 0.08})
+    result = simulate(plan_7_1, room, seed=1, config=offset)
+    m = result.metrics
+    assert m["start_skew_s"] is None and m["sim_time_s"] < 10.0
+    assert {r["mode"] for r in m["robots"].values()} == {Mode.REFUSED}
+    assert any("clock check failed" in e["reason"] for e in m["errors"])
+    assert not result.ok
+
+
+def test_clock_offsets_for_unknown_robots_and_unknown_controllers_are_refused(plan_7_1, room):
+    with pytest.raises(SimulationError, match="clock offsets name robots not in the plan: R9"):
+        simulate(plan_7_1, room, config=SimConfig(clock_offsets_s={"R9": 0.0}))
+    with pytest.raises(SimulationError, match="unknown controller 'pid'"):
+        simulate(plan_7_1, room, controller="pid")
+
+
+# --- the command line -----------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def plan_file(tmp_path_factory, plan_7_1):
+    path = tmp_path_factory.mktemp("plans") / "thesis-7.1.json"
+    path.write_bytes(plan_7_1.to_bytes())
+    return path
+
+
+def test_choreo_simulate_writes_metrics_plots_and_an_animation(plan_file, tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["simulate", str(plan_file), "--world", "thesis-room", "--out", str(out)]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert tuple(metrics) == METRIC_KEYS
+    assert set(metrics["formation"]) == {
+        "max_pair_error_m",
+        "max_slot_error_m",
+        "rms_slot_error_m",
+    }
+    assert set(metrics["min_clearance_m"]) >= {"robots", "obstacles", "spectators"}
+    assert metrics["speedup"] > 1.0
+    for name in ("paths.png", "speeds.png", "animation.gif"):
+        assert (out / name).stat().st_size > 10_000
+    assert "× real time" in capsys.readouterr().out
+
+
+def test_choreo_simulate_exits_1_when_a_robot_fails(plan_file, tmp_path, capsys):
+    world = WORLDS / "sim-lidar-dropout.toml"
+    code = main(
+        [
+            "simulate",
+            str(plan_file),
+            "--world",
+            str(world),
+            "--out",
+            str(tmp_path),
+            "--animation",
+            "none",
+        ]
+    )
+    assert code == 1
+    assert "FAILED: R2 entered its error state" in capsys.readouterr().out
+    assert not (tmp_path / "animation.gif").exists()
+
+
+def test_choreo_simulate_usage_errors_exit_2(plan_file, tmp_path, capsys, monkeypatch):
+    assert main(["simulate", str(plan_file), "--world", "no-such", "--out", str(tmp_path)]) == 2
+    assert "unknown world 'no-such'" in capsys.readouterr().err
+    broken = tmp_path / "broken.json"
+    broken.write_text(plan_file.read_text().replace('"duration":', '"duration": 1,"x":'))
+    assert main(["simulate", str(broken), "--out", str(tmp_path)]) == 2
+    assert "cannot use plan" in capsys.readouterr().err
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["simulate", str(plan_file), "--out", str(tmp_path), "--realtime"]) == 2
+    assert "--realtime needs a display" in capsys.readouterr().err
+
+
+def test_choreo_simulate_compiles_a_scenario_or_says_it_cannot(tmp_path, capsys):
+    import importlib.util
+
+    scenario = Path(__file__).resolve().parent.parent / "examples" / "thesis-7.1.choreo"
+    code = main(
+        [
+            "simulate",
+            str(scenario),
+            "--world",
+            "thesis-room",
+            "--out",
+            str(tmp_path),
+            "--animation",
+            "none",
+        ]
+    )
+    if importlib.util.find_spec("choreolang.compiler") is not None:
+        assert code == 0 and (tmp_path / "metrics.json").exists()
+    else:
+        assert code == 2
+        assert "no compiler yet" in capsys.readouterr().err
