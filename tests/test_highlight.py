@@ -291,6 +291,8 @@ def tokens() -> dict[str, list[list[tuple[str, list[str]]]]]:
     """Every scenario tokenised by vscode-textmate: path -> lines -> [(text, scopes)]."""
     node, npm = shutil.which("node"), shutil.which("npm")
     if node is None or npm is None:
+        if os.environ.get("CI"):  # in CI a skipped tokenisation test would hide a regression
+            pytest.fail("node and npm are needed to run VS Code's TextMate engine; not on PATH")
         pytest.skip("node and npm are needed to run VS Code's TextMate engine; not on PATH")
     env = {**os.environ, "npm_config_audit": "false", "npm_config_fund": "false"}
     if _npm_ci_needed():
