@@ -1,14 +1,20 @@
 """The choreo language server (`choreo lsp`): live diagnostics and editor features over LSP.
 
-Diagnostics come from the same pipeline as `choreo check` (`pipeline.check_source`): on open at
-once, on change debounced (`ChoreoLanguageServer.schedule_check`: an edit after a pause is
-checked at once, a burst of keystrokes once more `DEBOUNCE_S` after its last one). Checks run on
-one worker thread, one per document at a time; a result for a text that has changed since is
-dropped, since a newer check is already scheduled. Formatting is `choreo fmt`'s
-(`fmt.format_source`), sent as edits of the changed lines only. Positions are worked out from
-spans exactly as `choreolang.render` does (`SourceFile.position`), then converted to the
-client's units: LSP columns count UTF-16 code units unless the client negotiated UTF-8 or
-UTF-32.
+Diagnostics come from the same pipeline as `choreo check` (`pipeline.check_source`), in two
+phases. The fast stages (parse, timeline, checker) run on open at once, on change debounced
+(`ChoreoLanguageServer.schedule_check`: an edit after a pause is checked at once, a burst of
+keystrokes once more `DEBOUNCE_S` after its last one), on one worker thread, one per document at
+a time; their findings are published at once. When they have no errors, the deep stages
+(compile, verify: tens of seconds on a long scenario) run on a second worker thread, so they
+never hold up the fast check of the next edit or of another document, and the full set is
+published when they are done. A result, fast or deep, for a text that has changed since is
+dropped: a newer check is already scheduled. A deep check that has started runs to its end
+(the stages cannot be interrupted); deep checks superseded before they start are skipped.
+
+Formatting is `choreo fmt`'s (`fmt.format_source`), sent as edits of the changed lines only.
+Positions are worked out from spans exactly as `choreolang.render` does (`SourceFile.position`),
+then converted to the client's units: LSP columns count UTF-16 code units unless the client
+negotiated UTF-8 or UTF-32.
 
 Hover, completion, go to definition and the outline need the document's AST while it is being
 typed, that is, while it has errors. `tolerant_program` parses it with the broken lines blanked
@@ -31,7 +37,7 @@ import sys
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any, Literal, TypeVar
 
 from lsprotocol import types
 from pygls import uris
@@ -131,10 +137,13 @@ def lsp_diagnostic(
 # ---------------------------------------------------------------------------- analysis
 
 
-def check_text(source: SourceFile) -> CheckResult:
-    """`check_source`, with an exception inside choreo turned into an E001 at the file start."""
+def check_text(source: SourceFile, through: Literal["check", "verify"] = "verify") -> CheckResult:
+    """`check_source`, with an exception inside choreo turned into an E001 at the file start.
+
+    `through="check"` runs the fast stages only (see `pipeline.check_source`).
+    """
     try:
-        return check_source(source)
+        return check_source(source, through=through)
     except Exception as error:  # the server reports, never dies
         logger.exception("internal error while checking %s", source.name)
         diagnostic = codes.INTERNAL_ERROR.at(
@@ -543,11 +552,23 @@ class _Checked:
     diagnostics: list[types.Diagnostic]
 
 
-def _check_and_convert(name: str, text: str, uri: str, encoding: str) -> _Checked:
-    """The checker thread's work: check the text and convert the diagnostics for the client."""
+def _check_and_convert(
+    name: str, text: str, uri: str, encoding: str, through: Literal["check", "verify"]
+) -> _Checked:
+    """A checker thread's work: check the text and convert the diagnostics for the client."""
     source = SourceFile(name, text)
-    result = check_text(source)
+    result = check_text(source, through)
     return _Checked(result, [lsp_diagnostic(source, d, uri, encoding) for d in result.diagnostics])
+
+
+def _deep_check_and_convert(
+    name: str, text: str, uri: str, encoding: str, wanted: Callable[[], bool]
+) -> _Checked | None:
+    """The deep checker thread's work: every stage, unless the check is no longer `wanted`
+    (its text changed while it waited behind another document's deep check): then None."""
+    if not wanted():
+        return None
+    return _check_and_convert(name, text, uri, encoding, "verify")
 
 
 @dataclass(frozen=True)
@@ -571,6 +592,11 @@ class ChoreoLanguageServer(LanguageServer):
         self._checker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="choreo-check")
         # build the parser while the client initialises, not when the first document opens
         self._checker.submit(parse, SourceFile("<warm-up>", "robots R1\n"))
+        # the compile and verify stages, on a thread of their own so that the fast checks of
+        # later edits (and of other documents) do not wait for them
+        self._deep_checker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="choreo-deep")
+        self._deep_wanted: dict[str, int | None] = {}  # the version to deep-check, per document
+        self._deep_in_flight: set[str] = set()  # documents being deep-checked now
         self._timers: dict[str, asyncio.TimerHandle] = {}  # trailing checks, waiting
         self._last_check_at: dict[str, float] = {}  # loop time a check last started
         self._running: set[asyncio.Task[None]] = set()
@@ -606,6 +632,7 @@ class ChoreoLanguageServer(LanguageServer):
         A document is checked by one check at a time; a change during it is checked after it.
         """
         loop = asyncio.get_running_loop()
+        self._deep_wanted.pop(uri, None)  # the text changes: a deep check of the old is stale
         waiting = self._timers.pop(uri, None)
         if waiting is not None:
             waiting.cancel()
@@ -645,26 +672,90 @@ class ChoreoLanguageServer(LanguageServer):
             version, name = document.version, uris.to_fs_path(uri) or uri
             loop = asyncio.get_running_loop()
             result = await loop.run_in_executor(
-                self._checker, _check_and_convert, name, document.source, uri, self.encoding
+                self._checker,
+                _check_and_convert,
+                name,
+                document.source,
+                uri,
+                self.encoding,
+                "check",
             )
-            if uri not in self._open or self.workspace.get_text_document(uri).version != version:
+            if not self._is_current(uri, version):
                 return  # closed, or changed meanwhile (and that change has its own check)
             self._remember(uri, version, result.check)
-            self.text_document_publish_diagnostics(
-                types.PublishDiagnosticsParams(
-                    uri=uri, version=version, diagnostics=result.diagnostics
-                )
-            )
+            self._publish(uri, version, result.diagnostics)
+            if not result.check.has_errors:
+                self._start_deep_check(uri, version)
         except Exception as error:  # check_text catches choreo's own; this is the rest
-            logger.exception("checking %s failed", uri)
-            self.window_log_message(
-                types.LogMessageParams(
-                    type=types.MessageType.Error,
-                    message=f"choreo: checking {uri} failed: {type(error).__name__}: {error}",
-                )
-            )
+            self._log_failure(uri, error)
         finally:
             self._check_done(uri)
+
+    def _start_deep_check(self, uri: str, version: int | None) -> None:
+        """Compile and verify this version of the document, after its running deep check if any."""
+        self._deep_wanted[uri] = version
+        if uri in self._deep_in_flight:
+            return  # one deep check per document at a time: `_deep_check_done` starts this one
+        self._deep_in_flight.add(uri)
+        task = asyncio.get_running_loop().create_task(self._deep_check(uri, version))
+        self._running.add(task)
+        task.add_done_callback(self._running.discard)
+
+    async def _deep_check(self, uri: str, version: int | None) -> None:
+        try:
+            if not self._is_current(uri, version):
+                return
+            document = self.workspace.get_text_document(uri)
+            name = uris.to_fs_path(uri) or uri
+            loop = asyncio.get_running_loop()
+
+            def wanted() -> bool:  # read on the deep checker thread: a dict lookup is atomic
+                return self._deep_wanted.get(uri, -1) == version
+
+            result = await loop.run_in_executor(
+                self._deep_checker,
+                _deep_check_and_convert,
+                name,
+                document.source,
+                uri,
+                self.encoding,
+                wanted,
+            )
+            if result is None or not wanted() or not self._is_current(uri, version):
+                return  # superseded by a newer edit, or closed
+            self._publish(uri, version, result.diagnostics)
+        except Exception as error:
+            self._log_failure(uri, error)
+        finally:
+            self._deep_check_done(uri, version)
+
+    def _deep_check_done(self, uri: str, version: int | None) -> None:
+        self._deep_in_flight.discard(uri)
+        if uri not in self._deep_wanted:
+            return
+        if self._deep_wanted[uri] == version:
+            del self._deep_wanted[uri]  # done
+        elif uri in self._open:
+            self._start_deep_check(uri, self._deep_wanted[uri])  # wanted while this one ran
+
+    def _is_current(self, uri: str, version: int | None) -> bool:
+        """True while the document is open at `version`."""
+        return uri in self._open and self.workspace.get_text_document(uri).version == version
+
+    def _publish(self, uri: str, version: int | None, diagnostics: list[types.Diagnostic]) -> None:
+        self.text_document_publish_diagnostics(
+            types.PublishDiagnosticsParams(uri=uri, version=version, diagnostics=diagnostics)
+        )
+
+    def _log_failure(self, uri: str, error: Exception) -> None:
+        """Log a failed check (check_text catches choreo's own errors; this is the rest)."""
+        logger.exception("checking %s failed", uri)
+        self.window_log_message(
+            types.LogMessageParams(
+                type=types.MessageType.Error,
+                message=f"choreo: checking {uri} failed: {type(error).__name__}: {error}",
+            )
+        )
 
     def _remember(self, uri: str, version: int | None, result: CheckResult) -> None:
         if result.program is not None:
@@ -698,6 +789,7 @@ class ChoreoLanguageServer(LanguageServer):
             waiting.cancel()
         self._last_check_at.pop(uri, None)
         self._dirty.discard(uri)
+        self._deep_wanted.pop(uri, None)
         self._analyses.pop(uri, None)
         self._last_good.pop(uri, None)
 
@@ -824,7 +916,7 @@ def create_server(debounce_s: float = DEBOUNCE_S) -> ChoreoLanguageServer:
 def serve_stdio() -> None:
     """Run the server on standard input and output until the client says exit."""
     logging.basicConfig(level=logging.WARNING, format="choreo lsp: %(levelname)s: %(message)s")
-    # The checker thread holds the GIL for a whole check; with the default 5 ms switch interval
+    # A checker thread holds the GIL for a whole check; with the default 5 ms switch interval
     # the thread reading stdin waits for it at every hand-over, so keystrokes arriving during a
     # check were seen tens of milliseconds late. 1 ms keeps the server responsive.
     sys.setswitchinterval(0.001)

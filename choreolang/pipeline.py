@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 from choreolang import codes
 from choreolang.ast import Program
@@ -67,12 +67,15 @@ def check_source(
     *,
     world: World | None = None,
     margin_m: float | None = None,
+    through: Literal["check", "verify"] = "verify",
 ) -> CheckResult:
     """Run every stage that applies; later stages run only on what earlier ones accepted.
 
     `models` is the robot model catalogue (default: the built-in one; a fleet file's). The
     verifier checks the compiled plan in `world` (default: the open floor) with `margin_m`
-    between footprints (default: `choreolang.verify.DEFAULT_MARGIN_M`).
+    between footprints (default: `choreolang.verify.DEFAULT_MARGIN_M`). `through="check"`
+    stops after the semantic checker (parse, timeline, checker): the fast stages, which the
+    language server publishes while the slow compile and verify stages still run.
     """
     from choreolang import checker, timeline
     from choreolang.diagnostics import sort_key
@@ -83,6 +86,8 @@ def check_source(
         return CheckResult(source, None, parsed.diagnostics)
     show, structure = timeline.build(parsed.program)
     checked = checker.check(source, parsed.program, show, structure, models)
+    if through == "check":
+        return CheckResult(source, parsed.program, tuple(sorted(checked, key=sort_key)))
     if not any(d.is_error for d in checked):
         from choreolang.compiler import compile_stage
 

@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import asyncio
 import sys
+import threading
 from collections.abc import AsyncIterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import pytest
 import pytest_lsp
@@ -15,6 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from lsprotocol import types
 from pygls.protocol import default_converter
+from pygls.workspace import Workspace
 from pytest_lsp import ClientServerConfig, LanguageClient, client_capabilities
 from pytest_lsp.client import DEFAULT_CLIENT_FEATURES, register_lsp_features
 
@@ -114,6 +116,19 @@ async def _published(
         await asyncio.sleep(0.002)
 
 
+async def _settled(
+    client: LanguageClient, uri: str, timeout_s: float = WAIT_S
+) -> types.PublishDiagnosticsParams:
+    """The full diagnostics of the next check of `uri`: when the fast stages found no error, the
+    server publishes twice (fast, then with compile and verify), and this is the second."""
+    fast = await _published(client, uri, timeout_s)
+    if any(d.severity == types.DiagnosticSeverity.Error for d in fast.diagnostics):
+        return fast
+    deep = await _published(client, uri, timeout_s)
+    assert deep.version == fast.version
+    return deep
+
+
 def _codes(params: types.PublishDiagnosticsParams) -> list[str]:
     return [str(d.code) for d in params.diagnostics]
 
@@ -164,7 +179,7 @@ async def test_a_burst_of_changes_is_checked_at_most_twice(client: LanguageClien
     uri = _uri()
     valid = "robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0\n"
     _open(client, uri, valid)
-    assert _codes(await _published(client, uri, WAIT_S)) == _pipeline_codes(valid)
+    assert _codes(await _settled(client, uri)) == _pipeline_codes(valid)
     for version, line in enumerate(["move 2 0 R", "move 2", "move"], 2):  # keystrokes
         _replace(client, uri, f"robots R1 R2\nrow R1,R2 0 1.2\n{line}\n", version)
     seen = [await _published(client, uri, WAIT_S)]
@@ -177,7 +192,7 @@ async def test_a_burst_of_changes_is_checked_at_most_twice(client: LanguageClien
     assert diagnostic.code == codes.MISSING_ARGUMENT.code
     assert diagnostic.range == _rng(2, 4, 4)
     _replace(client, uri, valid, 5)
-    params = await _published(client, uri, WAIT_S)
+    params = await _settled(client, uri)
     assert (params.version, _codes(params)) == (5, _pipeline_codes(valid))
 
 
@@ -186,7 +201,7 @@ async def test_incremental_changes_in_utf16_columns(client: LanguageClient) -> N
     uri = _uri()
     text = 'robots R1\nrow R1 0 0\nsay "🤖" R1\n'
     _open(client, uri, text)
-    assert _codes(await _published(client, uri, WAIT_S)) == _pipeline_codes(text)
+    assert _codes(await _settled(client, uri)) == _pipeline_codes(text)
     client.text_document_did_change(  # `R1` after the emoji is at UTF-16 columns 9..11
         types.DidChangeTextDocumentParams(
             text_document=types.VersionedTextDocumentIdentifier(uri=uri, version=2),
@@ -295,7 +310,7 @@ async def test_the_outline_lists_the_formation_changes(client: LanguageClient) -
     result = await client.text_document_document_symbol_async(
         types.DocumentSymbolParams(text_document=types.TextDocumentIdentifier(uri=uri))
     )
-    await _published(client, uri, WAIT_S)  # let its check finish before the next test
+    await _settled(client, uri)  # let its checks finish before the next test
     assert result is not None
     names = [s.name for s in result]
     assert names == [
@@ -397,6 +412,122 @@ async def test_closing_a_document_clears_its_diagnostics(client: LanguageClient)
         types.DidCloseTextDocumentParams(text_document=types.TextDocumentIdentifier(uri=uri))
     )
     assert (await _published(client, uri, WAIT_S)).diagnostics == ()
+
+
+@pytest.mark.asyncio(loop_scope="module")
+async def test_a_verifier_finding_is_published_after_the_fast_diagnostics(
+    client: LanguageClient,
+) -> None:
+    uri = _uri()
+    text = (EXAMPLES / "thesis-7.4.choreo").read_text(encoding="utf-8")
+    fast_codes = [d.code for d in lsp.check_text(SourceFile("t", text), "check").diagnostics]
+    assert codes.ROBOTS_COLLIDE.code not in fast_codes  # only the verifier finds it
+    _open(client, uri, text)
+    fast = await _published(client, uri, FIRST_DIAGNOSTICS_S)
+    assert (fast.version, _codes(fast)) == (1, fast_codes)
+    deep = await _published(client, uri, WAIT_S)
+    assert deep.version == 1
+    assert codes.ROBOTS_COLLIDE.code in _codes(deep)
+    assert _codes(deep) == _pipeline_codes(text)
+
+
+# ---------------------------------------------------------------------------- two phases
+
+
+class _InProcess:
+    """A `ChoreoLanguageServer` driven directly (no client), its deep stage held at a gate."""
+
+    def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        self.gate = threading.Event()  # set: deep checks may run
+        self.deep_started = threading.Event()
+        self.published: list[types.PublishDiagnosticsParams] = []
+        real = lsp.check_text
+
+        def gated(source: SourceFile, through: Literal["check", "verify"] = "verify") -> Any:
+            if through == "verify":
+                self.deep_started.set()
+                assert self.gate.wait(WAIT_S), "the test never opened the gate"
+            return real(source, through)
+
+        monkeypatch.setattr(lsp, "check_text", gated)
+        self.server = lsp.ChoreoLanguageServer(debounce_s=0.05)
+        monkeypatch.setattr(self.server.protocol, "_workspace", Workspace(None))
+        monkeypatch.setattr(self.server, "text_document_publish_diagnostics", self.published.append)
+        self.uri = _uri()
+
+    def open(self, text: str) -> None:
+        item = types.TextDocumentItem(uri=self.uri, language_id="choreo", version=1, text=text)
+        self.server.workspace.put_text_document(item)
+        self.server.opened(self.uri)
+
+    def change(self, text: str, version: int) -> None:
+        self.server.workspace.update_text_document(
+            types.VersionedTextDocumentIdentifier(uri=self.uri, version=version),
+            types.TextDocumentContentChangeWholeDocument(text=text),
+        )
+        self.server.schedule_check(self.uri)
+
+    async def close(self) -> None:
+        """Let the held checks end and the worker threads stop, before the event loop closes."""
+        self.gate.set()
+        for executor in (self.server._deep_checker, self.server._checker):
+            await asyncio.to_thread(executor.shutdown)
+        while self.server._running:  # the tasks that were waiting on them
+            await asyncio.sleep(0.002)
+
+    async def publication(self, count: int, timeout_s: float) -> types.PublishDiagnosticsParams:
+        """The `count`th publication (1-based), waiting at most `timeout_s` for it."""
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + timeout_s
+        while len(self.published) < count:
+            if loop.time() > deadline:
+                raise TimeoutError(f"publication {count} not within {timeout_s} s")
+            await asyncio.sleep(0.002)
+        return self.published[count - 1]
+
+
+VALID = "robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0\n"
+BROKEN = "robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0x\n"
+
+
+@pytest.mark.asyncio
+async def test_a_slow_deep_check_does_not_delay_the_next_edits_diagnostics(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    expected = _pipeline_codes(BROKEN)  # before the deep stage is held
+    run = _InProcess(monkeypatch)
+    run.open(VALID)
+    fast = await run.publication(1, WAIT_S)
+    assert (fast.version, _codes(fast)) == (1, [])
+    assert await asyncio.to_thread(run.deep_started.wait, WAIT_S)  # and held at the gate
+    loop = asyncio.get_running_loop()
+    started = loop.time()
+    run.change(BROKEN, 2)
+    broken = await run.publication(2, FIRST_DIAGNOSTICS_S)
+    assert loop.time() - started < FIRST_DIAGNOSTICS_S
+    assert broken.version == 2
+    assert _codes(broken) == expected
+    assert any(code.startswith("P") for code in expected)
+    await run.close()
+
+
+@pytest.mark.asyncio
+async def test_a_stale_deep_result_is_not_published(monkeypatch: pytest.MonkeyPatch) -> None:
+    edited = VALID.replace("move 2 0", "move 3 0")
+    expected = _pipeline_codes(edited)  # before the deep stage is held
+    run = _InProcess(monkeypatch)
+    run.open(VALID)
+    await run.publication(1, WAIT_S)
+    assert await asyncio.to_thread(run.deep_started.wait, WAIT_S)  # version 1's, held
+    run.change(edited, 2)  # error-free too: it wants a deep check of its own
+    assert (await run.publication(2, WAIT_S)).version == 2
+    run.gate.set()  # version 1's deep check ends now, after version 2 superseded it
+    # the deep checks run one at a time: by the time version 2's is published, version 1's
+    # result has been dropped or published, and it must have been dropped
+    deep = await run.publication(3, WAIT_S)
+    assert (deep.version, _codes(deep)) == (2, expected)
+    await run.close()
+    assert [p.version for p in run.published] == [1, 2, 2]
 
 
 # ---------------------------------------------------------------------------- positions
@@ -516,7 +647,7 @@ def test_a_failing_handler_answers_its_default_and_logs() -> None:
 
 
 def test_an_internal_error_becomes_an_e001(monkeypatch: pytest.MonkeyPatch) -> None:
-    def explode(source: SourceFile) -> Any:
+    def explode(source: SourceFile, **options: Any) -> Any:
         raise ZeroDivisionError("deep inside")
 
     monkeypatch.setattr(lsp, "check_source", explode)
