@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import json
 import subprocess
 import sys
@@ -10,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from choreolang import cli
 from tests.conftest import EXAMPLES, ROOT
+from tests.conftest import run_cli as run
 
 JSON_KEYS = {
     "file",
@@ -26,19 +25,6 @@ JSON_KEYS = {
 }
 TYPO = EXAMPLES / "thesis-7.4-typo.choreo"
 GOOD = EXAMPLES / "thesis-7.1.choreo"
-
-
-def run(
-    argv: list[str], capsys: pytest.CaptureFixture[str], stdin: bytes | None = None
-) -> tuple[int, str, str]:
-    if stdin is not None:
-        sys.stdin = io.TextIOWrapper(io.BytesIO(stdin))
-    try:
-        code = cli.main(argv)
-    finally:
-        sys.stdin = sys.__stdin__
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_clean_file_exits_0_with_summary(capsys: pytest.CaptureFixture[str]) -> None:

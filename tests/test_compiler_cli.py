@@ -2,32 +2,17 @@
 
 from __future__ import annotations
 
-import io
 import json
-import sys
 from pathlib import Path
 
 import pytest
 from choreo_runtime import canonical_bytes, load_plan
 
-from choreolang import cli
 from choreolang.pipeline import check_bytes
 from tests.compiler_support import EXAMPLES, GOLDEN
+from tests.conftest import run_cli as run
 
 GOOD = EXAMPLES / "thesis-7.1.choreo"
-
-
-def run(
-    argv: list[str], capsys: pytest.CaptureFixture[str], stdin: bytes | None = None
-) -> tuple[int, str, str]:
-    if stdin is not None:
-        sys.stdin = io.TextIOWrapper(io.BytesIO(stdin))
-    try:
-        code = cli.main(argv)
-    finally:
-        sys.stdin = sys.__stdin__
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_compile_writes_the_golden_plan(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

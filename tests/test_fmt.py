@@ -8,16 +8,13 @@ however `x`'s whitespace, number signs and comment spacing are varied, `fmt` giv
 
 from __future__ import annotations
 
-import io
 import re
-import sys
 from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from choreolang import cli
 from choreolang.ast import Program
 from choreolang.demo import demo_text
 from choreolang.fmt import COMMENT_COLUMN, comment_text, format_text
@@ -25,6 +22,7 @@ from choreolang.lint import Selection, lint_source
 from choreolang.parser import parse
 from choreolang.source import SourceFile
 from tests.conftest import EXAMPLES
+from tests.conftest import run_cli as run
 
 TESTS = Path(__file__).resolve().parent
 FILES = sorted(
@@ -280,19 +278,6 @@ def test_properties_on_generated_scenarios(text: str) -> None:
 
 MESSY = "robots  R1 R2\nrow R1,R2 0 1.2\nmove 2. 0   #go\n"
 TIDY = "robots R1 R2\n\nrow R1,R2 0 1.2\n" + "move 2.0 0".ljust(COMMENT_COLUMN) + "# go\n"
-
-
-def run(
-    argv: list[str], capsys: pytest.CaptureFixture[str], stdin: bytes | None = None
-) -> tuple[int, str, str]:
-    if stdin is not None:
-        sys.stdin = io.TextIOWrapper(io.BytesIO(stdin))
-    try:
-        code = cli.main(argv)
-    finally:
-        sys.stdin = sys.__stdin__
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_fmt_rewrites_files_in_place(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:

@@ -6,37 +6,23 @@ tests/cases/ do (`# W: L301@6`), but are run through `lint` rather than `check`.
 
 from __future__ import annotations
 
-import io
 import json
-import sys
 from pathlib import Path
 
 import pytest
 
-from choreolang import cli, codes
+from choreolang import codes
 from choreolang.config import ConfigError, load_config
 from choreolang.lint import CodeSelectionError, Selection, code_prefixes, lint_bytes
 from choreolang.rules import Stage, rules_of
 from choreolang.source import Span
 from tests.conftest import EXAMPLES
+from tests.conftest import run_cli as run
 from tests.test_cases import expectations
 
 LINT_CASES = Path(__file__).resolve().parent / "lint_cases"
 CHECK_CASES = Path(__file__).resolve().parent / "cases"
 TYPO = EXAMPLES / "thesis-7.4-typo.choreo"
-
-
-def run(
-    argv: list[str], capsys: pytest.CaptureFixture[str], stdin: bytes | None = None
-) -> tuple[int, str, str]:
-    if stdin is not None:
-        sys.stdin = io.TextIOWrapper(io.BytesIO(stdin))
-    try:
-        code = cli.main(argv)
-    finally:
-        sys.stdin = sys.__stdin__
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def produced(path: Path) -> list[tuple[int, str, str, int]]:
