@@ -443,6 +443,29 @@ def _per_role(
     }
 
 
+def _window(
+    item: Any,
+    path: str,
+    keys: Any,
+    previous_end: Optional[float],
+    duration_s: float,
+    noun: str,
+    strict: bool,
+) -> Tuple[float, float]:
+    """An entry of a per-role time track: its object shape, [t0, t1], and its order."""
+    expect_object(item, path, keys)
+    t0 = expect_number(item["t0"], child_path(path, "t0"))
+    t1 = expect_number(item["t1"], child_path(path, "t1"))
+    _check_times(t0, t1, path, duration_s, strict=strict)
+    if previous_end is not None and t0 < previous_end:
+        raise _fail(
+            child_path(path, "t0"),
+            "{} must be in time order without overlap: starts at {!r} s before the "
+            "previous one ends ({!r} s)".format(noun, t0, previous_end),
+        )
+    return t0, t1
+
+
 def _assignments(
     value: Any, robots: Dict[str, RobotSpec], leader_ids: List[str], duration_s: float
 ) -> Dict[str, Tuple[Segment, ...]]:
@@ -451,17 +474,8 @@ def _assignments(
         segments: List[Segment] = []
         for i, item in enumerate(items):
             path = child_path(child_path("assignments", role), i)
-            expect_object(item, path, SEGMENT_KEYS)
-            t0 = expect_number(item["t0"], child_path(path, "t0"))
-            t1 = expect_number(item["t1"], child_path(path, "t1"))
-            _check_times(t0, t1, path, duration_s, strict=False)
-            if segments and t0 < segments[-1].t1_s:
-                raise _fail(
-                    child_path(path, "t0"),
-                    "segments must be in time order without "
-                    "overlap: starts at {!r} s before the "
-                    "previous one ends ({!r} s)".format(t0, segments[-1].t1_s),
-                )
+            previous_end = segments[-1].t1_s if segments else None
+            t0, t1 = _window(item, path, SEGMENT_KEYS, previous_end, duration_s, "segments", False)
             leader = expect_string(item["leader"], child_path(path, "leader"))
             if leader not in leader_ids:
                 raise _fail(
@@ -487,17 +501,8 @@ def _spins(
         turns: List[Turn] = []
         for i, item in enumerate(items):
             path = child_path(child_path("spins", role), i)
-            expect_object(item, path, TURN_KEYS)
-            t0 = expect_number(item["t0"], child_path(path, "t0"))
-            t1 = expect_number(item["t1"], child_path(path, "t1"))
-            _check_times(t0, t1, path, duration_s, strict=True)
-            if turns and t0 < turns[-1].t1_s:
-                raise _fail(
-                    child_path(path, "t0"),
-                    "turns must be in time order without "
-                    "overlap: starts at {!r} s before the "
-                    "previous one ends ({!r} s)".format(t0, turns[-1].t1_s),
-                )
+            previous_end = turns[-1].t1_s if turns else None
+            t0, t1 = _window(item, path, TURN_KEYS, previous_end, duration_s, "turns", True)
             angle = expect_number(item["angle"], child_path(path, "angle"))
             turns.append(Turn(t0, t1, angle))
         out[role] = tuple(turns)
