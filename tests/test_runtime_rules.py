@@ -14,18 +14,24 @@ PACKAGE = ROOT / "runtime" / "choreo_runtime"
 ALLOWED_THIRD_PARTY = {"numpy"}
 
 
-def test_runtime_needs_at_most_python_3_8() -> None:
+def vermin_3_8(*targets: str) -> subprocess.CompletedProcess[str]:
+    """vermin's verdict on whether `targets` need more than Python 3.8."""
     vermin = Path(sys.executable).parent / "vermin"
-    done = subprocess.run(
-        [str(vermin), "-t=3.8-", "--no-tips", "--violations", "--eval-annotations", str(PACKAGE)],
+    return subprocess.run(
+        [str(vermin), "-t=3.8-", "--no-tips", "--violations", "--eval-annotations", *targets],
         capture_output=True,
         text=True,
         timeout=120,
     )
+
+
+def test_runtime_needs_at_most_python_3_8() -> None:
+    done = vermin_3_8(str(PACKAGE))
     assert done.returncode == 0, done.stdout + done.stderr
 
 
-def _imported_top_levels(path: Path) -> set[str]:
+def imported_top_levels(path: Path) -> set[str]:
+    """The top-level modules a Python file imports (relative imports aside)."""
     tree = ast.parse(path.read_text("utf-8"))
     names = set()
     for node in ast.walk(tree):
@@ -41,7 +47,7 @@ def test_runtime_imports_only_the_standard_library_and_numpy() -> None:
     assert sysconfig.get_paths()  # the interpreter knows its standard library
     offenders = {}
     for path in sorted(PACKAGE.rglob("*.py")):
-        foreign = _imported_top_levels(path) - stdlib - ALLOWED_THIRD_PARTY - {"choreo_runtime"}
+        foreign = imported_top_levels(path) - stdlib - ALLOWED_THIRD_PARTY - {"choreo_runtime"}
         if foreign:
             offenders[path.name] = sorted(foreign)
     assert offenders == {}

@@ -6,11 +6,11 @@ These checks need no ROS installation: they read the source.
 from __future__ import annotations
 
 import ast
-import subprocess
 import sys
 from pathlib import Path
 
 from tests.conftest import ROOT
+from tests.test_runtime_rules import imported_top_levels, vermin_3_8
 
 RUNTIME = ROOT / "runtime"
 SHELL = RUNTIME / "choreo_ros"
@@ -31,29 +31,11 @@ DEV_ONLY = {"sim_bridge.py": {"choreolang"}}
 
 
 def test_the_ros_shell_and_nodes_need_at_most_python_3_8() -> None:
-    vermin = Path(sys.executable).parent / "vermin"
-    targets = [str(SHELL), str(RUNTIME / "setup.py"), *map(str, NODES)]
-    done = subprocess.run(
-        [str(vermin), "-t=3.8-", "--no-tips", "--violations", "--eval-annotations", *targets],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    done = vermin_3_8(str(SHELL), str(RUNTIME / "setup.py"), *map(str, NODES))
     assert done.returncode == 0, done.stdout + done.stderr
     # vermin looked at the extension-less node scripts too, not only at the .py files.
     analysed = int(done.stdout.split("Analyzing ")[1].split(" files")[0])
     assert analysed == len(list(SHELL.glob("*.py"))) + 1 + len(NODES)
-
-
-def imported_top_levels(path: Path) -> set[str]:
-    tree = ast.parse(path.read_text("utf-8"))
-    names = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            names.update(alias.name.split(".")[0] for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            names.add(node.module.split(".")[0])
-    return names
 
 
 def test_the_ros_shell_imports_only_ros_numpy_and_the_runtime() -> None:
