@@ -22,8 +22,7 @@ Prints, on the machine printed first:
    make one with `python3 -m venv /tmp/irsim-venv && /tmp/irsim-venv/bin/pip install
    ir-sim`); without it this part says so and is skipped.
 
-The scenarios are compiled with choreolang.compiler when it is there; otherwise hand-built
-equivalent plans (tests/sim_plans.py) stand in, and the output says which.
+The scenarios are compiled with choreolang.compiler.
 """
 
 from __future__ import annotations
@@ -90,14 +89,11 @@ def row(label: str, figure: str, note: str = "") -> None:
 
 
 def compile_text(text: str, name: str):
-    """The plan of scenario `text` from the compiler, or None without one. Verifier findings
-    (V codes: the robots' slots come too close) are printed, not fatal: the benchmark measures
-    speed, and the simulator reports what happens."""
-    try:
-        from choreolang.compiler import compile_program
-    except ImportError:
-        return None
+    """The plan of scenario `text` from the compiler. Verifier findings (V codes: the robots'
+    slots come too close) are printed, not fatal: the benchmark measures speed, and the
+    simulator reports what happens."""
     from choreolang import timeline
+    from choreolang.compiler import compile_program
     from choreolang.pipeline import check_bytes
 
     checked = check_bytes(name, text.encode())
@@ -118,12 +114,7 @@ def listing_6_3_wide():
     text = (ROOT / "examples" / "thesis-6.3.choreo").read_text()
     text = text.replace("square R1,R2;R3,R4 1.2 1;1", "square R1,R2;R3,R4 2.0 1;1")
     text = text.replace("R1;R3 1.2 0", "R1;R3 2.0 0").replace("R2;R4 1.2 0", "R2;R4 2.0 0")
-    plan = compile_text(text, "thesis-6.3 (row gap 2.0 m)")
-    if plan is not None:
-        return plan, "compiled"
-    from tests.sim_plans import square_plan
-
-    return square_plan(2.0), "hand-built stand-in (no compiler)"
+    return compile_text(text, "thesis-6.3 (row gap 2.0 m)"), "compiled"
 
 
 def fleet_50():
@@ -133,12 +124,7 @@ def fleet_50():
         "grid " + ";".join(rows) + " 2.6 1.6\n"
         "move 6 0\nmove 8 15\nmove 8 -15\nmove 6 0\n"
     )
-    plan = compile_text(text, "grid of 50")
-    if plan is not None:
-        return plan, "compiled"
-    from tests.sim_plans import grid_plan
-
-    return grid_plan(5, 10), "hand-built stand-in (no compiler)"
+    return compile_text(text, "grid of 50"), "compiled"
 
 
 def bench_formation() -> None:
@@ -150,11 +136,6 @@ def bench_formation() -> None:
     for example in ("thesis-7.1", "thesis-7.2"):
         plan = compile_text((ROOT / "examples" / f"{example}.choreo").read_text(), example)
         how = "compiled"
-        if plan is None:
-            from tests import sim_plans
-
-            plan = sim_plans.listing_7_1() if example.endswith("7.1") else sim_plans.listing_7_2()
-            how = "hand-built stand-in"
         for label, config in (("ideal unicycle", None), ("0.3 s lag + noise", lagging)):
             errors = {}
             notes = []
