@@ -145,10 +145,10 @@ def main() -> int:
         if shutil.which(exe) is None:
             print(f"bench_ros: {exe} not found: install ROS 1 (scripts/setup --ros)")
             return 2
-    from tests.ros.plans import listing_7_1_content, write_plan
+    from tests.ros.plans import listing_7_1
 
     work = Path(tempfile.mkdtemp(prefix="bench_ros-"))
-    plan_path = write_plan(work / "plan.json", listing_7_1_content())
+    plan_path = listing_7_1(work)
     port = free_port()
     env = dict(os.environ)
     env.update(

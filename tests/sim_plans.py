@@ -1,12 +1,11 @@
-"""Hand-built stand-ins for compiled plans of the thesis's listings, for the simulator's tests
-and benchmark while the compiler (choreolang/compiler) has not landed.
+"""Plans for the simulator's and the verifier's tests: the compiled plans of the examples
+(`compiled`), and leader routes for hand-built plans (tests/verify_plans.py).
 
 A leader's route is a list of legs — straights, and corners made of a clothoid ramp, an arc and
 a ramp (continuous curvature, as the smooth leader's) — driven at a speed profile that keeps
-every member's slot within the sim2d limits (the formation slows in a curve, like the compiler
-must). They are *equivalent* plans: same formation offsets, same nominal legs and turns as the
-listings, corners rounded at a radius of our choosing; not byte-identical to what the compiler
-will emit.
+every member's slot within the sim2d limits (the formation slows in a curve, as the compiler
+does). Plans built from them are *equivalent* plans (same formation offsets, nominal legs and
+turns as a scenario, corners rounded at a radius of our choosing), not what the compiler emits.
 """
 
 from __future__ import annotations
@@ -15,10 +14,10 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from choreo_runtime.geometry import compose
-from choreo_runtime.plan import Plan, load_plan, seal_plan
+from choreo_runtime.plan import Plan
 
-from tests.runtime.plan_fixtures import SIM2D, ExactPath, sample_leader, segment
+from tests.compiler_support import EXAMPLES, plan_of
+from tests.runtime.plan_fixtures import ExactPath, sample_leader
 
 # A leg: ("line", length_m) | ("corner", angle_deg, radius_m, ramp_m); a `circle` is a corner
 # of its radius and angle (with short ramps in and out, as a continuous-curvature path needs).
@@ -129,20 +128,6 @@ def leader_samples(
     return (lambda d: sample_leader(path, profile, d, 10.0, t_from_s)), end, path
 
 
-def _finish(content: dict) -> Plan:
-    return load_plan(seal_plan(content))
-
-
-def _content(leaders, assignments, duration, events=()):
-    return {
-        "duration": duration,
-        "robots": {role: dict(SIM2D) for role in assignments},
-        "leaders": [{"id": k, "samples": v} for k, v in leaders.items()],
-        "assignments": assignments,
-        "events": list(events),
-    }
-
-
 def corners_for(legs_nominal: Sequence[tuple[float, float]], radius_m: float, ramp_m: float):
     """Legs from thesis `move X THETA` pairs: each turn is rounded (radius, ramps) and the
     straights on either side are shortened by its tangent length, so the route keeps to the
@@ -160,129 +145,6 @@ def corners_for(legs_nominal: Sequence[tuple[float, float]], radius_m: float, ra
     return legs
 
 
-def listing_7_1(cruise_m_s: float = 0.5) -> Plan:
-    """Listing 7.1: `row R1,R2 0 1.2`, `move 2 0`, `move 2 -90`, `move 4 90`."""
-    legs = corners_for([(2.0, 0.0), (2.0, -90.0), (4.0, 90.0)], radius_m=0.75, ramp_m=0.4)
-    offsets = {"R1": (0.5, 0.6), "R2": (0.5, -0.6)}
-    make, end, _ = leader_samples(legs, (0.0, 0.0, 0.0), 0.0, 0.0, 0.6, 0.5, cruise_m_s)
-    duration = math.ceil((end + 1.0) * 10) / 10
-    assignments = {r: [segment(0.0, duration, off)] for r, off in offsets.items()}
-    return _finish(_content({"L0": make(duration)}, assignments, duration))
-
-
-def listing_7_2(cruise_m_s: float = 0.5) -> Plan:
-    """Listing 7.2: a row of two through a corner and a 270° circle (ω 0.1 rad/s), then a
-    split into two one-robot formations, each with its own leader (newVL), turning away from
-    each other and back."""
-    first = corners_for([(2.0, 0.0), (2.0, -90.0)], radius_m=0.75, ramp_m=0.4)
-    legs0 = [*first, ("corner", 270.0, 2.0, 0.5), ("line", 1.0)]
-    offsets = {"R1": (0.5, 0.6), "R2": (0.5, -0.6)}
-    # circle 2 270 0.1: v = ω·r = 0.2 m/s on the arc.
-    make0, end0, _ = leader_samples(
-        legs0, (0.0, 0.0, 0.0), 0.0, 0.0, 0.6, 0.5, cruise_m_s, {len(legs0) - 2: 0.2}
-    )
-    split_s = math.ceil((end0 + 0.5) * 10) / 10
-    # newVL: each robot's new leader 0.5 m ahead of its slot when the split happens.
-    draft = _finish(
-        _content(
-            {"L0": make0(split_s)},
-            {r: [segment(0.0, split_s, off)] for r, off in offsets.items()},
-            split_s,
-        )
-    )
-    turns = {"R1": 1.0, "R2": -1.0}
-    leaders = {"L0": make0(split_s)}
-    assignments: dict[str, list] = {}
-    ends = []
-    makers = {}
-    for k, role in enumerate(("R1", "R2"), start=1):
-        slot = draft.slot_pose(role, split_s)
-        start = compose(slot, (0.5, 0.0, 0.0))
-        sign = turns[role]
-        # move 1 ±30 from standstill, move 1 ±90, move 2.5 ±90 (rounded like the others).
-        legs = [
-            ("corner", sign * 30.0, 1.0, 0.2),
-            ("line", 0.6),
-            ("corner", sign * 90.0, 0.75, 0.3),
-            ("line", 0.1),
-            ("corner", sign * 90.0, 0.75, 0.3),
-            ("line", 1.6),
-        ]
-        make, end, _ = leader_samples(legs, start, 0.0, split_s, 0.0, 0.5, cruise_m_s)
-        makers[f"L{k}"] = make
-        ends.append(end)
-        assignments[role] = [
-            segment(0.0, split_s, offsets[role]),
-            segment(split_s, 0.0, (0.5, 0.0), leader=f"L{k}"),
-        ]
-    duration = math.ceil((max(ends) + 1.0) * 10) / 10
-    for role in assignments:
-        assignments[role][1]["t1"] = duration
-    leaders = {"L0": make0(duration)}
-    for leader_id, make in makers.items():
-        leaders[leader_id] = make(duration)
-    return _finish(_content(leaders, assignments, duration))
-
-
-def square_plan(row_gap_m: float = 2.0, cruise_m_s: float = 0.7) -> Plan:
-    """A stand-in for Listing 6.3 with its row gap widened: `square R1,R2;R3,R4 GAP 1;1`
-    driving its route as one formation (2 m, a right turn, 4 m, the columns' zig-zag legs as
-    one, and `circle -3 270 0.1`)."""
-    legs = corners_for(
-        [(2.0, 0.0), (4.0, -90.0), (2.0, 45.0), (3.0, -45.0), (2.0, 0.0)],
-        radius_m=1.5,
-        ramp_m=0.5,
-    )
-    legs += [("corner", -270.0, 3.0, 0.5)]
-    behind = 0.5 + row_gap_m
-    offsets = {
-        "R1": (0.5, 0.5),
-        "R2": (0.5, -0.5),
-        "R3": (behind, 0.5),
-        "R4": (behind, -0.5),
-    }
-    make, end, _ = leader_samples(
-        legs, (0.0, 0.0, 0.0), 0.0, 0.0, 0.5, behind, cruise_m_s, {len(legs) - 1: 0.3}
-    )
-    duration = math.ceil((end + 1.0) * 10) / 10
-    assignments = {r: [segment(0.0, duration, off)] for r, off in offsets.items()}
-    return _finish(_content({"L0": make(duration)}, assignments, duration))
-
-
-def grid_plan(rows: int, columns: int, gap_m: float = 2.2, spacing_m: float = 1.4) -> Plan:
-    """A `grid` of rows × columns robots driving a long gentle S (for the fleet benchmark)."""
-    legs = corners_for([(4.0, 0.0), (6.0, 30.0), (6.0, -30.0), (4.0, 0.0)], 8.0, 1.0)
-    offsets = {}
-    half = 0.5 * spacing_m * (columns - 1)
-    n = 0
-    for r in range(rows):
-        for c in range(columns):
-            n += 1
-            offsets[f"R{n}"] = (0.5 + r * gap_m, half - c * spacing_m)
-    make, end, _ = leader_samples(
-        legs, (0.0, 0.0, 0.0), 0.0, 0.0, half, 0.5 + (rows - 1) * gap_m, 0.7
-    )
-    duration = math.ceil((end + 1.0) * 10) / 10
-    assignments = {r: [segment(0.0, duration, off)] for r, off in offsets.items()}
-    return _finish(_content({"L0": make(duration)}, assignments, duration))
-
-
-def compiled(example: str) -> Plan | None:
-    """The plan of `examples/<example>.choreo` from the compiler, or None while there is no
-    compiler (then the tests fall back on the stand-ins above)."""
-    import importlib.util
-    from pathlib import Path
-
-    if importlib.util.find_spec("choreolang.compiler") is None:
-        return None
-    from choreolang import timeline
-    from choreolang.compiler import compile_program
-    from choreolang.pipeline import check_bytes
-
-    path = Path(__file__).resolve().parent.parent / "examples" / f"{example}.choreo"
-    checked = check_bytes(str(path), path.read_bytes())
-    assert checked.program is not None and not checked.has_errors, checked.diagnostics
-    show, _ = timeline.build(checked.program)
-    result = compile_program(checked.source, checked.program, show)
-    assert result.plan is not None, result.diagnostics
-    return load_plan(result.plan)
+def compiled(example: str) -> Plan:
+    """The compiled plan of `examples/<example>.choreo`."""
+    return plan_of((EXAMPLES / f"{example}.choreo").read_text(encoding="utf-8"))

@@ -1,6 +1,5 @@
 """The simulator's behaviour: the issue's must-shows, on the compiled plans of the thesis's
-listings (or, while there is no compiler, on the hand-built stand-ins of tests/sim_plans.py),
-in the example worlds."""
+listings, in the example worlds."""
 
 from __future__ import annotations
 
@@ -18,19 +17,19 @@ from choreolang.cli import main
 from choreolang.sim import ActuatorConfig, SimConfig, SimulationError, simulate
 from choreolang.sim.metrics import METRIC_KEYS
 from choreolang.world import load_world
-from tests.sim_plans import compiled, listing_7_1, listing_7_2
+from tests.sim_plans import compiled
 
 WORLDS = Path(__file__).resolve().parent.parent / "examples" / "worlds"
 
 
 @pytest.fixture(scope="module")
 def plan_7_1():
-    return compiled("thesis-7.1") or listing_7_1()
+    return compiled("thesis-7.1")
 
 
 @pytest.fixture(scope="module")
 def plan_7_2():
-    return compiled("thesis-7.2") or listing_7_2()
+    return compiled("thesis-7.2")
 
 
 @pytest.fixture(scope="module")
@@ -133,8 +132,6 @@ def test_a_spectator_crossing_just_ahead_of_the_robots_touches_none_while_it_mov
     crosses_at_s,
 ):
     plan_7_1 = compiled("thesis-7.1")
-    if plan_7_1 is None:
-        pytest.skip("the crossing times are those of the compiled plan: needs the compiler")
     world = load_world(WORLDS / "sim-spectator-crossing.toml")
     walker = dataclasses.replace(world.spectators[0], start_s=crosses_at_s)
     world = dataclasses.replace(world, spectators=(walker,))

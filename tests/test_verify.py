@@ -1,8 +1,8 @@
 """The verifier on whole shows: what it reports, where, and what it leaves alone.
 
-The plans are hand-built stand-ins for compiled scenarios (tests/verify_plans.py, and the
-simulator's tests/sim_plans.py for Listings 7.1 and 7.2), with events carrying the scenario's
-line numbers so that every diagnostic can be checked for the line it points at.
+Listings 7.1 and 7.2 are the compiled examples; the other plans are hand-built stand-ins for
+compiled scenarios (tests/verify_plans.py), with events carrying the scenario's line numbers so
+that every diagnostic can be checked for the line it points at.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from tests.runtime.plan_fixtures import (
     straight,
     trapezoid_speed,
 )
-from tests.sim_plans import listing_7_1, listing_7_2
+from tests.sim_plans import compiled
 from tests.verify_plans import (
     Show,
     formation_change,
@@ -56,9 +56,9 @@ def _errors(result: VerifyResult) -> list[str]:
 # ---------------------------------------------------------------------------- thesis listings
 
 
-@pytest.mark.parametrize("build", [listing_7_1, listing_7_2], ids=["7.1", "7.2"])
-def test_thesis_listings_7_1_and_7_2_are_clean_in_the_thesis_room(build) -> None:
-    plan = build()
+@pytest.mark.parametrize("example", ["thesis-7.1", "thesis-7.2"])
+def test_thesis_listings_7_1_and_7_2_are_clean_in_the_thesis_room(example: str) -> None:
+    plan = compiled(example)
     result = verify_plan(plan, world=load_world("thesis-room"))
     assert result.diagnostics == ()
     assert result.conflicts == () and result.arena == ()
@@ -338,7 +338,7 @@ def test_limits_exceeded_are_info_on_the_instruction() -> None:
 
 
 def test_a_smooth_plan_within_limits_has_no_feasibility_findings() -> None:
-    result = verify_plan(listing_7_1())
+    result = verify_plan(compiled("thesis-7.1"))
     assert all(not f.exceeded for f in result.feasibility)
     assert result.feasibility[0].speed.value <= SIM2D["v_max"]
 
@@ -350,7 +350,7 @@ def test_without_a_source_diagnostics_have_empty_spans() -> None:
 
 
 def test_bad_options_are_verify_errors() -> None:
-    plan = listing_7_1()
+    plan = compiled("thesis-7.1")
     with pytest.raises(VerifyError, match="margin"):
         verify_plan(plan, margin_m=-0.1)
     with pytest.raises(VerifyError, match="sample step"):
@@ -358,7 +358,7 @@ def test_bad_options_are_verify_errors() -> None:
 
 
 def test_a_larger_margin_turns_a_near_pass_into_a_conflict() -> None:
-    plan = listing_7_1()  # 0.6 m between the robots
+    plan = compiled("thesis-7.1")  # 0.6 m between the robots
     assert verify_plan(plan, margin_m=0.55).conflicts == ()
     (conflict,) = verify_plan(plan, margin_m=0.65).conflicts
     assert conflict.t_start_s == 0.0 and conflict.t_end_s == pytest.approx(plan.duration)

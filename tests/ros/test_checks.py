@@ -16,7 +16,7 @@ HERE = Path(__file__).resolve().parent
 
 
 def test_network_test_obstacle_detection_and_the_operator_tool(ros_master, tmp_path):
-    plan, _ = listing_7_1(tmp_path)
+    plan = listing_7_1(tmp_path)
     launch = roslaunch(
         ros_master, HERE / "checks.launch", {"plan": str(plan)}, tmp_path / "roslaunch.log"
     )

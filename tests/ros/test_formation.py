@@ -3,9 +3,8 @@
 Each test starts a private rosmaster, launches `two_robots.launch` (the bridge publishing
 /clock at 2× real time, and `formation.launch` for R1 and R2), runs `probe.py` to watch and
 act, then judges the probe's record, the bridge's true poses and the robots' run logs.
-The plan is Listing 7.1 compiled by `choreo compile` (or, in a checkout without the compiler,
-its geometry built by hand: tests/ros/plans.py); the world is the thesis's room with actuators
-that lag 0.2 s (thesis-room-sluggish.toml).
+The plan is Listing 7.1 compiled by `choreo compile` (tests/ros/plans.py); the world is the
+thesis's room with actuators that lag 0.2 s (thesis-room-sluggish.toml).
 """
 
 from __future__ import annotations
@@ -104,10 +103,8 @@ def run_log(tmp_path: Path, role: str):
 
 
 @pytest.fixture
-def plan_7_1(tmp_path: Path, record_property) -> Path:
-    path, how = listing_7_1(tmp_path)
-    record_property("plan", how)
-    return path
+def plan_7_1(tmp_path: Path) -> Path:
+    return listing_7_1(tmp_path)
 
 
 def started_at(log) -> float:
@@ -215,7 +212,7 @@ def test_an_obstacle_in_front_of_r1_stops_it_until_it_is_removed(ros_master, tmp
 
 
 def test_a_plan_digest_mismatch_moves_nobody(ros_master, tmp_path, plan_7_1):
-    plan_r2, _ = listing_7_1(tmp_path, row_spacing_m=1.4)  # R2 got another version of the show
+    plan_r2 = listing_7_1(tmp_path, row_spacing_m=1.4)  # R2 got another version of the show
     record, _ = run_scenario(ros_master, tmp_path, "mismatch", plan_7_1, plan_r2)
     for role in ROBOTS:
         last = [s for s in record["states"] if s["role"] == role][-1]
