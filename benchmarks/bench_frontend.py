@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import argparse
 import gc
-import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -20,6 +18,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+from _machine import machine  # noqa: E402
 
 from choreolang.parser import bare_parser, parse  # noqa: E402
 from choreolang.source import SourceFile  # noqa: E402
@@ -109,12 +109,7 @@ def main() -> None:
     small = ROOT / "examples" / "thesis-7.1.choreo"
     median_s, best_s = check_process_s(small, 10)
 
-    cpu = next(
-        (ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
-         if ln.startswith("model name")),
-        platform.processor(),
-    )  # fmt: skip
-    print(f"machine: {cpu}, {os.cpu_count()} cores, Python {platform.python_version()}")
+    print(f"machine: {machine()}")
     print(f"scenario: {args.instructions} instructions, {len(text):,} bytes; best of {args.repeat}")
     print(
         f"front end (parse + AST + structure): {ours * 1e3:8.1f} ms  "

@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import os
-import platform
 import statistics
 import sys
 import time
@@ -36,6 +35,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from _machine import machine  # noqa: E402
 from bench_frontend import generate  # noqa: E402
 from lsprotocol import types  # noqa: E402
 from pygls.lsp.client import LanguageClient  # noqa: E402
@@ -224,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
     broken = "\n".join(broken_lines)
 
     print(f"choreo lsp benchmark: {len(lines) - 1} lines, edit at line {middle + 1}")
-    print(f"Python {platform.python_version()} on {platform.machine()}, {os.cpu_count()} CPUs")
+    print(f"machine: {machine()}")
     print(f"debounce {DEBOUNCE_S * 1000:.0f} ms (trailing edge; an edit after a pause: none)\n")
     parses_ms, broken_ms = (in_process_s(t, 5) * 1000 for t in (text, broken))
     print(f"check_source in process, median of 5: parses {parses_ms:.0f} ms, ", end="")

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -22,6 +20,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT / "runtime"), str(ROOT / "tests" / "runtime")]
 
+from _machine import machine  # noqa: E402
 from choreo_runtime import canonical_bytes, load_plan, seal_plan  # noqa: E402
 from plan_fixtures import (  # noqa: E402
     ExactPath,
@@ -61,11 +60,7 @@ def main() -> None:
     parser.add_argument("--minutes", type=float, default=10.0)
     args = parser.parse_args()
 
-    cpu = platform.processor() or platform.system()
-    print(
-        f"machine: {platform.machine()} {cpu}, {os.cpu_count()} CPUs, "
-        f"Python {platform.python_version()}, numpy {np.__version__}"
-    )
+    print(f"machine: {machine()}")
     content = grid_content(args.robots_per_side, args.minutes)
     n_robots = len(content["assignments"])
     n_samples = len(content["leaders"][0]["samples"])

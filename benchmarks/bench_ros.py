@@ -35,7 +35,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT / "runtime"), str(ROOT), str(ROOT / "benchmarks")]
 
-from bench_runtime import machine, ouster_frame  # noqa: E402
+from _machine import machine  # noqa: E402
+from bench_runtime import ouster_frame  # noqa: E402
 
 POINT_STEP = 48
 OUSTER_LAYOUT = np.dtype(
@@ -276,7 +277,7 @@ def measure(args: argparse.Namespace, work: Path, plan_path: Path) -> int:
     latencies.sort()
     median = statistics.median(latencies)
     p99 = latencies[min(len(latencies) - 1, round(0.99 * (len(latencies) - 1)))]
-    print(machine())
+    print(f"machine: {machine()}")
     print(
         f"PointCloud2 publish → stop_front publish, {len(latencies)} clouds of 131,072 points "
         f"(6.3 MB) at {args.rate:g} Hz, one formation_member node:"

@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import platform
 import statistics
 import sys
 import time
@@ -28,6 +26,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "runtime"))
 
+from _machine import machine  # noqa: E402
 from choreo_runtime.control import (  # noqa: E402
     STOP,
     Limits,
@@ -35,19 +34,6 @@ from choreo_runtime.control import (  # noqa: E402
     TrackingController,
 )
 from choreo_runtime.safety import SafetyMonitor, TeammateFootprint  # noqa: E402
-
-
-def machine() -> str:
-    model = "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    python = platform.python_version()
-    return f"nproc {os.cpu_count()} · {model} · Python {python} · numpy {np.__version__}"
 
 
 def row(label: str, figure: str, note: str = "") -> None:
@@ -266,7 +252,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=100, help="timed frames per figure")
     args = parser.parse_args()
-    print("machine:", machine())
+    print(f"machine: {machine()}")
     bench_detection(args.frames)
     bench_runtime_on_cloud(args.frames)
     bench_control(20000)

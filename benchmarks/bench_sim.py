@@ -31,7 +31,6 @@ import argparse
 import collections
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -44,6 +43,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "runtime"))
 
+from _machine import machine  # noqa: E402
 from choreo_runtime import load_plan  # noqa: E402
 from choreo_runtime.robot import RobotRuntime  # noqa: E402
 
@@ -67,21 +67,6 @@ outline = [[0, 0], [60, 0], [60, 40], [0, 40]]
 x_m = 15.0
 y_m = 20.0
 """
-
-
-def machine() -> str:
-    model = "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return (
-        f"nproc {os.cpu_count()} · {model} · Python {platform.python_version()} · "
-        f"numpy {np.__version__}"
-    )
 
 
 def row(label: str, figure: str, note: str = "") -> None:

@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import platform
 import resource
 import sys
 import time
@@ -32,6 +30,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "runtime"), str(ROOT / "tests" / "runtime")]
 
+from _machine import machine  # noqa: E402
 from choreo_runtime import load_plan, seal_plan, turn_duration_s  # noqa: E402
 from plan_fixtures import (  # noqa: E402
     SIM2D,
@@ -129,10 +128,7 @@ def main() -> None:
     parser.add_argument("--sides", type=int, nargs="+", default=[4, 8, 16, 32])
     parser.add_argument("--minutes", type=float, default=10.0)
     args = parser.parse_args()
-    print(
-        f"machine: {platform.machine()} {platform.processor() or platform.system()}, "
-        f"{os.cpu_count()} CPUs, Python {platform.python_version()}, numpy {np.__version__}"
-    )
+    print(f"machine: {machine()}")
     world = parse_world(HALL, "hall")
     print(
         f"show: {args.minutes:g} min, grid rows {ROW_GAP_M} m apart, spacing {SPACING_FROM_M} → "
