@@ -9,11 +9,11 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 from choreolang import codes
-from choreolang.ast import GroupDef, Name
+from choreolang.ast import GroupDef
 from choreolang.diagnostics import Diagnostic, Label
 from choreolang.rules.base import Stage, rule
 from choreolang.rules.context import Context, group_name
-from choreolang.rules.roles import did_you_mean
+from choreolang.rules.roles import declared_once
 
 
 def definitions(context: Context) -> tuple[GroupDef, ...]:
@@ -67,25 +67,21 @@ def group_members(context: Context) -> Iterator[Diagnostic]:
                 if declared
                 else "list its robots after the name",
             )
-        seen: dict[str, Name] = {}
-        for member in g.members:
-            if member.text not in context.roles:
-                yield codes.UNKNOWN_GROUP_MEMBER.at(
-                    member.span,
-                    f"group `{g.name.text}` lists `{member.text}`, which is not a robot",
-                    label="not on the `robots` line",
-                    hint=did_you_mean(member.text, declared, "robots"),
-                )
-            elif member.text in seen:
-                yield codes.MEMBER_TWICE_IN_GROUP.at(
-                    member.span,
-                    f"group `{g.name.text}` lists `{member.text}` twice",
-                    label="again",
-                    labels=[Label(seen[member.text].span, "first here")],
-                    hint=f"remove the second `{member.text}`",
-                )
-            else:
-                seen[member.text] = member
+        yield from _members_declared_once(context, g)
+
+
+def _members_declared_once(context: Context, group: GroupDef) -> Iterator[Diagnostic]:
+    name = group.name.text
+    return declared_once(
+        context,
+        group.members,
+        (codes.UNKNOWN_GROUP_MEMBER, lambda r: f"group `{name}` lists `{r}`, which is not a robot"),
+        (
+            codes.MEMBER_TWICE_IN_GROUP,
+            lambda r: f"group `{name}` lists `{r}` twice",
+            lambda r: f"remove the second `{r}`",
+        ),
+    )
 
 
 @rule(Stage.CHECK, codes.DUPLICATE_GROUP, codes.SAME_ROBOTS_AS_GROUP)

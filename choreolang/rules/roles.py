@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import difflib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterable, Iterator
 
 from choreolang import codes
 from choreolang.ast import Name, Say
-from choreolang.diagnostics import Diagnostic, Label
+from choreolang.diagnostics import Code, Diagnostic, Label
 from choreolang.rules.base import Stage, rule
 from choreolang.rules.context import Context
 
@@ -25,6 +25,38 @@ def did_you_mean(word: str, candidates: list[str], noun: str) -> str:
         return f"did you mean `{guess}`?"
     shown = ", ".join(f"`{c}`" for c in candidates[:8]) + (", …" if len(candidates) > 8 else "")
     return f"the {noun} are {shown}" if candidates else f"there are no {noun}"
+
+
+def declared_once(
+    context: Context,
+    names: Iterable[Name],
+    unknown: tuple[Code, Callable[[str], str]],
+    again: tuple[Code, Callable[[str], str], Callable[[str], str]],
+) -> Iterator[Diagnostic]:
+    """Names of declared robots, each listed once: `unknown` is (code, message of the name)
+    for a name not on the `robots` line, `again` (code, message, hint) for a repeat."""
+    declared = list(context.program.roles)
+    seen: dict[str, Name] = {}
+    for name in names:
+        if name.text not in context.roles:
+            code, message = unknown
+            yield code.at(
+                name.span,
+                message(name.text),
+                label="not on the `robots` line",
+                hint=did_you_mean(name.text, declared, "robots"),
+            )
+        elif name.text in seen:
+            code, message, hint = again
+            yield code.at(
+                name.span,
+                message(name.text),
+                label="again",
+                labels=[Label(seen[name.text].span, "first here")],
+                hint=hint(name.text),
+            )
+        else:
+            seen[name.text] = name
 
 
 @rule(Stage.CHECK, codes.DUPLICATE_ROLE)
@@ -48,27 +80,17 @@ def duplicate_roles(context: Context) -> Iterator[Diagnostic]:
 @rule(Stage.CHECK, codes.UNKNOWN_ROLE, codes.ROLE_TWICE_IN_FORMATION)
 def formation_roles(context: Context) -> Iterator[Diagnostic]:
     """Formation lines name declared robots, each once."""
-    declared = list(context.program.roles)
     for formation in context.formations:
-        seen: dict[str, Name] = {}
-        for name in (n for row in formation.rows for n in row):
-            if name.text not in context.roles:
-                yield codes.UNKNOWN_ROLE.at(
-                    name.span,
-                    f"unknown robot `{name.text}` in this formation line",
-                    label="not on the `robots` line",
-                    hint=did_you_mean(name.text, declared, "robots"),
-                )
-            elif name.text in seen:
-                yield codes.ROLE_TWICE_IN_FORMATION.at(
-                    name.span,
-                    f"robot `{name.text}` appears twice in this formation line",
-                    label="again",
-                    labels=[Label(seen[name.text].span, "first here")],
-                    hint="a robot has one slot per formation: list it once",
-                )
-            else:
-                seen[name.text] = name
+        yield from declared_once(
+            context,
+            (n for row in formation.rows for n in row),
+            (codes.UNKNOWN_ROLE, lambda r: f"unknown robot `{r}` in this formation line"),
+            (
+                codes.ROLE_TWICE_IN_FORMATION,
+                lambda r: f"robot `{r}` appears twice in this formation line",
+                lambda _: "a robot has one slot per formation: list it once",
+            ),
+        )
 
 
 @rule(Stage.CHECK, codes.UNKNOWN_ROLE)
