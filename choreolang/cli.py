@@ -59,6 +59,7 @@ def _argument_parser() -> argparse.ArgumentParser:
     check.add_argument("files", nargs="+", metavar="FILE", help="scenario files, or - for stdin")
     _add_output_options(check)
     __import__("choreolang.cli_verify").cli_verify.add_check_options(check)
+    __import__("choreolang.cli_compile").cli_compile.add_leader_options(check)
     check.set_defaults(handler=_run_check)
 
     demo = commands.add_parser(
@@ -127,12 +128,13 @@ def _check_one(name: str, data: bytes, **options: Any) -> CheckResult:
 
 
 def _run_check(args: argparse.Namespace) -> int:
-    from choreolang import cli_verify
+    from choreolang import cli_compile, cli_verify
     from choreolang.render import FileReport
 
     options = cli_verify.check_options(args)
     if options is None:
         return EXIT_USAGE
+    options["leader"] = args.leader
     reports: list[FileReport] = []
     results: list[CheckResult] = []
     io_failed = internal = False
@@ -146,6 +148,12 @@ def _run_check(args: argparse.Namespace) -> int:
         reports.append(FileReport(result.source, result.diagnostics))
         results.append(result)
     _emit(reports, args.format, args.color, sys.stdout)
+    if args.timeline:
+        for result in results:
+            if result.compiled is not None and result.compiled.plan is not None:
+                cli_compile.print_timeline(
+                    result.compiled, result.source.name, args.color, sys.stdout
+                )
     io_failed |= not cli_verify.write_reports(args, results)
     if io_failed or internal:
         return EXIT_USAGE

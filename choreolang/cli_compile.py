@@ -1,9 +1,10 @@
 """`choreo compile FILE -o PLAN.json [--leader smooth|thesis] [--timeline]`.
 
-Writes the plan only when `choreo check` would report no error for FILE (warnings are shown
-and allowed). Exit codes as `choreo check`: 0 written (or nothing to write and no errors), 1
-errors (nothing written), 2 usage, I/O or internal errors. Diagnostics go to standard output,
-or to standard error when the plan itself goes to standard output (`-o -`).
+Writes the plan only when `choreo check` with the same `--leader` would report no error for
+FILE (warnings are shown and allowed). Exit codes as `choreo check`: 0 written (or nothing to
+write and no errors), 1 errors (nothing written), 2 usage, I/O or internal errors.
+Diagnostics go to standard output, or to standard error when the plan itself goes to standard
+output (`-o -`).
 """
 
 from __future__ import annotations
@@ -14,11 +15,7 @@ import sys
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from collections.abc import Mapping
-
     from choreolang.compiler import CompileResult
-    from choreolang.models import RobotModel
-    from choreolang.pipeline import CheckResult
 
 
 def add_parser(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -37,26 +34,33 @@ def add_parser(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     compile_.add_argument(
         "-o", "--output", metavar="PLAN.json", help="where to write the plan (- for stdout)"
     )
-    compile_.add_argument(
-        "--leader",
-        choices=("smooth", "thesis"),
-        default="smooth",
-        help="leader generator: smooth (default; continuous curvature within every robot's "
-        "limits) or thesis (the thesis's 10 Hz controllers, the baseline)",
-    )
-    compile_.add_argument(
-        "--timeline",
-        action="store_true",
-        help="print each formation's instructions with start, end and duration",
-    )
+    add_leader_options(compile_)
     add_fleet_option(compile_)
     _add_output_options(compile_)
     compile_.set_defaults(handler=run_compile)
 
 
+def add_leader_options(parser: argparse.ArgumentParser) -> None:
+    """`--leader smooth|thesis` and `--timeline` (on `compile` and `check`)."""
+    from choreolang.compiler import LEADERS
+
+    parser.add_argument(
+        "--leader",
+        choices=LEADERS,
+        default="smooth",
+        help="leader generator: smooth (default; continuous curvature within every robot's "
+        "limits) or thesis (the thesis's 10 Hz controllers, the baseline)",
+    )
+    parser.add_argument(
+        "--timeline",
+        action="store_true",
+        help="print each formation's instructions with start, end and duration",
+    )
+
+
 def run_compile(args: argparse.Namespace) -> int:
     """The `compile` handler."""
-    from choreolang.cli import EXIT_ERRORS, EXIT_OK, EXIT_USAGE, STDIN, _emit, _read
+    from choreolang.cli import EXIT_ERRORS, EXIT_OK, EXIT_USAGE, STDIN, _check_one, _emit, _read
     from choreolang.cli_lint import load_fleet_option
     from choreolang.render import FileReport
 
@@ -72,13 +76,11 @@ def run_compile(args: argparse.Namespace) -> int:
     if data is None:
         return EXIT_USAGE
     name = "<stdin>" if args.file == STDIN else args.file
-    checked, compiled = _compile_one(name, data, args.leader, models)
-    diagnostics = list(checked.diagnostics)
-    if compiled is not None and args.leader != "smooth":
-        # check compiled the smooth leader; the thesis leader's own findings come on top
-        diagnostics += [d for d in compiled.diagnostics if d not in diagnostics]
+    checked = _check_one(name, data, models=models, leader=args.leader)
+    compiled = checked.compiled
+    diagnostics = checked.diagnostics
     reports = [fleet_report] if fleet_report and fleet_report.diagnostics else []
-    reports.append(FileReport(checked.source, tuple(diagnostics)))
+    reports.append(FileReport(checked.source, diagnostics))
     to_stdout = args.output == STDIN
     shown = [r for r in reports if r.diagnostics]
     if shown or args.format == "json":
@@ -91,38 +93,8 @@ def run_compile(args: argparse.Namespace) -> int:
     if args.output is not None and not _write(args.output, compiled.plan):
         return EXIT_USAGE
     if args.timeline:
-        _print_timeline(compiled, name, args.color, sys.stderr if to_stdout else sys.stdout)
+        print_timeline(compiled, name, args.color, sys.stderr if to_stdout else sys.stdout)
     return EXIT_OK
-
-
-def _compile_one(
-    name: str, data: bytes, leader: str, models: Mapping[str, RobotModel] | None
-) -> tuple[CheckResult, CompileResult | None]:
-    """Check, then (when check found no error) compile; an exception becomes an E001."""
-    from choreolang import codes, timeline
-    from choreolang.compiler import LeaderMode, compile_cached
-    from choreolang.pipeline import CheckResult, check_bytes, decode
-    from choreolang.source import Span
-
-    try:
-        checked = check_bytes(name, data, models)
-        if checked.has_errors or checked.program is None:
-            return checked, None
-        show, _ = timeline.build(checked.program)
-        mode: LeaderMode = "thesis" if leader == "thesis" else "smooth"
-        return checked, compile_cached(
-            checked.source, checked.program, show, leader=mode, models=models
-        )
-    except Exception as error:  # report, never crash: this is the one catch-all
-        if os.environ.get("CHOREO_DEBUG"):
-            raise
-        source, _ = decode(name, data)
-        diagnostic = codes.INTERNAL_ERROR.at(
-            Span(0, 0),
-            f"internal error: {type(error).__name__}: {error}",
-            hint="this is a bug in choreo; set CHOREO_DEBUG=1 for the traceback and report it",
-        )
-        return CheckResult(source, None, (diagnostic,)), None
 
 
 def _write(path: str, plan: dict[str, Any]) -> bool:
@@ -145,7 +117,8 @@ def _write(path: str, plan: dict[str, Any]) -> bool:
     return True
 
 
-def _print_timeline(compiled: CompileResult, name: str, color: str, out: Any) -> None:
+def print_timeline(compiled: CompileResult, name: str, color: str, out: Any) -> None:
+    """The `--timeline` table of a compiled scenario."""
     from rich.console import Console
 
     from choreolang.compiler.timetable import render_timeline

@@ -17,6 +17,7 @@ from choreolang.models import RobotModel
 from choreolang.source import SourceFile, Span
 
 if TYPE_CHECKING:
+    from choreolang.compiler import CompileResult, LeaderMode
     from choreolang.verify import VerifyResult
     from choreolang.world import World
 
@@ -31,6 +32,7 @@ class CheckResult:
     program: Program | None
     diagnostics: tuple[Diagnostic, ...]
     verification: VerifyResult | None = None  # the verifier's findings, when it ran
+    compiled: CompileResult | None = None  # the compiler's result, when it ran
 
     @property
     def has_errors(self) -> bool:
@@ -67,13 +69,15 @@ def check_source(
     *,
     world: World | None = None,
     margin_m: float | None = None,
+    leader: LeaderMode = "smooth",
     through: Literal["check", "verify"] = "verify",
 ) -> CheckResult:
     """Run every stage that applies; later stages run only on what earlier ones accepted.
 
     `models` is the robot model catalogue (default: the built-in one; a fleet file's). The
-    verifier checks the compiled plan in `world` (default: the open floor) with `margin_m`
-    between footprints (default: `choreolang.verify.DEFAULT_MARGIN_M`). `through="check"`
+    compiler generates the leaders with `leader` (`choreo compile --leader`); the verifier
+    checks that plan in `world` (default: the open floor) with `margin_m` between footprints
+    (default: `choreolang.verify.DEFAULT_MARGIN_M`). `through="check"`
     stops after the semantic checker (parse, timeline, checker): the fast stages, which the
     language server publishes while the slow compile and verify stages still run.
     """
@@ -88,21 +92,21 @@ def check_source(
     checked = checker.check(source, parsed.program, show, structure, models)
     if through == "check":
         return CheckResult(source, parsed.program, tuple(sorted(checked, key=sort_key)))
+    compiled = None
     if not any(d.is_error for d in checked):
-        from choreolang.compiler import compile_stage
+        from choreolang.compiler import compile_cached
 
-        checked = [*checked, *compile_stage(source, parsed.program, show, models)]
+        compiled = compile_cached(source, parsed.program, show, leader=leader, models=models)
+        checked = [*checked, *compiled.diagnostics]
     verification = None
-    if not any(d.is_error for d in checked):
+    if compiled is not None and not any(d.is_error for d in checked):
         from choreolang.verify import DEFAULT_MARGIN_M, verify_stage
 
         margin = DEFAULT_MARGIN_M if margin_m is None else margin_m
-        verification = verify_stage(
-            source, parsed.program, show, models, world=world, margin_m=margin
-        )
+        verification = verify_stage(source, parsed.program, compiled, world=world, margin_m=margin)
         checked = [*checked, *(verification.diagnostics if verification else ())]
     diagnostics = tuple(sorted(checked, key=sort_key))
-    return CheckResult(source, parsed.program, diagnostics, verification)
+    return CheckResult(source, parsed.program, diagnostics, verification, compiled)
 
 
 def check_bytes(
@@ -112,9 +116,10 @@ def check_bytes(
     *,
     world: World | None = None,
     margin_m: float | None = None,
+    leader: LeaderMode = "smooth",
 ) -> CheckResult:
     """Decode, then check; undecodable input stops after its P001."""
     source, error = decode(name, data)
     if error is not None:
         return CheckResult(source, None, (error,))
-    return check_source(source, models, world=world, margin_m=margin_m)
+    return check_source(source, models, world=world, margin_m=margin_m, leader=leader)

@@ -1,4 +1,5 @@
-"""`choreo check` and `choreo demo` as a user runs them: exit codes, formats, stdin, bad files."""
+"""`choreo check` and `choreo demo` as a user runs them: exit codes, formats, stdin, bad files,
+`--leader` and `--timeline`."""
 
 from __future__ import annotations
 
@@ -133,6 +134,47 @@ def test_internal_error_is_one_diagnostic_and_exit_2(
     code, out, _ = run(["check", "--format", "short", str(GOOD)], capsys)
     assert code == 2
     assert out == f"{GOOD}:1:1: error[E001]: internal error: RuntimeError: boom\n"
+
+
+def test_leader_thesis_verifies_the_thesis_leaders_plan_and_shows_its_limits(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # Listing 7.1's sim2d robots: the smooth leader keeps them within their limits, the
+    # thesis's leader steps its turn rate at the corners (V301, information: exit 0).
+    for argv in (["check", str(GOOD)], ["check", "--leader", "smooth", str(GOOD)]):
+        code, out, _ = run([*argv, "--format", "json"], capsys)
+        assert (code, json.loads(out)) == (0, [])
+    code, out, _ = run(["check", "--leader", "thesis", "--format", "json", str(GOOD)], capsys)
+    assert code == 0
+    found = json.loads(out)
+    assert found and {d["code"] for d in found} == {"V301"}
+    assert {d["severity"] for d in found} == {"info"}
+    lines = GOOD.read_text("utf-8").splitlines()
+    assert {lines[d["line"] - 1] for d in found} <= {"move 2 -90", "move 4 90"}
+    # errors still decide the exit code
+    code, out, _ = run(["check", "--leader", "thesis", "--format", "short", str(TYPO)], capsys)
+    assert code == 1 and "error[P101]" in out and "V301" not in out
+    assert run(["check", "--leader", "fastest", str(GOOD)], capsys)[0] == 2
+
+
+def test_timeline_after_the_diagnostics_for_each_scenario_that_compiled(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    argv = ["check", "--timeline", "--color", "never", str(GOOD), str(TYPO)]
+    code, out, _ = run(argv, capsys)
+    assert code == 1
+    summary = out.index("checked 2 files: 1 error and 0 warnings")
+    assert out.index(f"{GOOD}: ") > summary and f"{TYPO}: " not in out
+    rows = [line for line in out[summary:].splitlines() if "move " in line]
+    assert [r.split("│")[2].strip() for r in rows] == ["move 2 0", "move 2 -90", "move 4 90"]
+    assert all(r.rstrip().endswith(" s") for r in rows)
+
+    def duration(leader: str) -> str:
+        code, out, _ = run(["check", "--timeline", "--leader", leader, str(GOOD)], capsys)
+        assert code == 0
+        return next(ln for ln in out.splitlines() if ln.startswith(f"{GOOD}: "))
+
+    assert duration("thesis") != duration("smooth")  # the timeline is the chosen leader's
 
 
 def test_demo_prints_a_scenario_that_passes_check(capsys: pytest.CaptureFixture[str]) -> None:

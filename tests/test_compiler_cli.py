@@ -57,8 +57,11 @@ def test_plan_to_stdout_and_warnings_to_stderr(capsys: pytest.CaptureFixture[str
 
 def test_thesis_leader(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     target = tmp_path / "thesis.json"
-    code, _, _ = run(["compile", str(GOOD), "-o", str(target), "--leader", "thesis"], capsys)
+    code, out, _ = run(["compile", str(GOOD), "-o", str(target), "--leader", "thesis"], capsys)
     assert code == 0
+    # what is verified is the plan written: the thesis leader's, above sim2d's limits at the
+    # corners (information, so the plan is written)
+    assert "info[V301]" in out
     plan = json.loads(target.read_text("utf-8"))
     assert plan["meta"] == {"leader": "thesis"}
     assert canonical_bytes(plan) != (GOLDEN / "thesis-7.1.plan.json").read_bytes()

@@ -148,14 +148,12 @@ def _example_codes(code: str, text: str) -> set[str]:
     """What the verifier reports on a code's example, in the setting its explanation names."""
     from choreolang.world import parse_world
 
-    if code == "V301":  # reported for the thesis's leader; the smooth one is the fix
-        compiled = compile_text("example.choreo", text, leader="thesis")
-        assert compiled.plan is not None
-        source = SourceFile("example.choreo", text)
-        result = verify_plan(load_plan(compiled.plan), source=source, program=parse(source).program)
-        return {d.code for d in result.diagnostics}
+    # V301 is reported for the thesis's leader (`choreo check --leader thesis`); the smooth one
+    # is the fix
+    leader = "thesis" if code == "V301" else "smooth"
     world = {"V201": load_world("thesis-room"), "V202": parse_world(BOX_AHEAD)}.get(code)
-    return {d.code for d in check_bytes("example.choreo", text.encode(), world=world).diagnostics}
+    result = check_bytes("example.choreo", text.encode(), world=world, leader=leader)
+    return {d.code for d in result.diagnostics}
 
 
 @pytest.mark.parametrize("code", ["V101", "V201", "V202", "V301"])

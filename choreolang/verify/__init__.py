@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 import time
 from collections import defaultdict
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -46,8 +45,7 @@ from choreolang.verify.samples import sample_fleet, time_grid
 from choreolang.world import World
 
 if TYPE_CHECKING:
-    from choreolang.models import RobotModel
-    from choreolang.timeline import Show
+    from choreolang.compiler import CompileResult
 
 __all__ = [
     "DEFAULT_MARGIN_M",
@@ -288,19 +286,15 @@ def verify_plan(
 def verify_stage(
     source: SourceFile,
     program: Program,
-    show: Show,
-    models: Mapping[str, RobotModel] | None = None,
+    compiled: CompileResult,
     *,
     world: World | None = None,
     margin_m: float = DEFAULT_MARGIN_M,
 ) -> VerifyResult | None:
     """The verifier as a stage of `choreo check`: verify the plan the compiler made of this
-    program (the compiler's cache: nothing is compiled twice); None when there is no plan."""
+    program; None when there is no plan."""
     from choreo_runtime import load_plan
 
-    from choreolang.compiler import compile_cached
-
-    compiled = compile_cached(source, program, show, models=models)
     if compiled.plan is None or compiled.has_errors:
         return None
     plan = load_plan(compiled.plan)
