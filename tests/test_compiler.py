@@ -187,6 +187,47 @@ def test_listing_63_split_costs_nothing() -> None:
     assert r3.offset_from == pytest.approx((1.7, 0.0), abs=1e-6)
 
 
+def test_a_robot_the_last_turn_left_angled_turns_on_the_spot_at_newvl() -> None:
+    """docs/language.md §8: R2, 2 m behind R1, still heads the way the path ran before the left
+    corner when the column stops; at `newVL` it turns on the spot to the new heading, on an
+    alignment leader of its own (a radius-1 m arc, its slot at the centre), while R1 stands;
+    the new leader sets off when that turn is done."""
+    text = (
+        "robots R1 R2\ncolumn R1;R2 2 0\nmove 2 0\nmove 2 90\ncolumn R1;R2 2 0\nnewVL\nmove 2 0\n"
+    )
+    plan = plan_of(text)
+    newvl = next(e for e in plan.events if e.kind == "newVL")
+    t0, t1 = newvl.t_s, newvl.t_end_s
+    turn = next(s for s in _segments(plan, "R2") if s.t0_s == pytest.approx(t0) and s.t1_s > t0)
+    assert turn.t1_s == pytest.approx(t1)
+    assert turn.offset_from == turn.offset_to == pytest.approx((0.0, 1.0))  # a left turn
+    arc = np.array(plan.to_dict()["leaders"][plan.leader_ids.index(turn.leader)]["samples"])
+    assert np.allclose(arc[:, 7], 1.0)
+    poses = plan.slot_poses("R2", np.linspace(t0, t1, 50))
+    assert np.allclose(poses[:, :2], poses[0, :2], atol=1e-6)  # it keeps its place
+    assert poses[0, 2] == pytest.approx(0.0, abs=1e-6)
+    assert poses[-1, 2] == pytest.approx(math.pi / 2, abs=1e-6)  # the whole corner
+    assert np.allclose(plan.slot_poses("R1", np.linspace(t0, t1, 50)), plan.slot_pose("R1", t0))
+    peaks = measured_peaks(plan, "R2")
+    assert peaks.w <= 1.0 + 1e-3 and peaks.alpha <= 1.0 + 1e-3
+    first_move = min(e.t_s for e in plan.events if e.kind == "move" and e.line == 7)
+    assert first_move == pytest.approx(t1)
+
+
+def test_a_split_without_newvl_turns_the_angled_robot_on_the_spot_too() -> None:
+    text = (
+        "robots R1 R2\ngroups\ng1 R1\ng2 R2\nstart\ncolumn R1;R2 2 0\nmove 2 0\nmove 2 90\n"
+        "column R1 0 0\ncolumn R2 0 0\nmove 2 0 g1\nwait 3 g2\nmove 1 0 g2\n"
+    )
+    plan = plan_of(text)
+    stop = next(e.t_end_s for e in plan.events if e.kind == "move" and e.line == 8)
+    wait = next(e for e in plan.events if e.kind == "wait")
+    assert wait.t_s > stop + 0.5  # g2 turns first
+    before, after = plan.slot_pose("R2", stop), plan.slot_pose("R2", wait.t_s)
+    assert after[:2] == pytest.approx(before[:2], abs=1e-6)
+    assert (before[2], after[2]) == pytest.approx((0.0, math.pi / 2), abs=1e-6)
+
+
 def _line(path: Path, text: str, after: int = 0) -> int:
     """The 1-based number of the first line after `after` that starts with `text`."""
     lines = path.read_text("utf-8").splitlines()
