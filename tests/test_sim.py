@@ -122,25 +122,56 @@ def test_a_spectator_crossing_ahead_of_the_formation_at_12_m_s_touches_no_robot(
     assert m["stops"] and all(s["ended"] for s in m["stops"])  # she was waited for
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="choreo_runtime's stop lanes reach 0.15 m beyond the robot's sides, less than a "
-    "person walks at 1.2 m/s in the 0.3 s LIDAR lag: she reaches the bumper before the robot "
-    "can know (a 0.51 m margin passes these crossings) — runtime change requested",
-)
+def crossing(start_s: float, **changes) -> object:
+    """The spectator-crossing world with its walker starting at `start_s` (and `changes`)."""
+    world = load_world(WORLDS / "sim-spectator-crossing.toml")
+    walker = dataclasses.replace(world.spectators[0], start_s=start_s, **changes)
+    return dataclasses.replace(world, spectators=(walker,))
+
+
+def moving_contacts(metrics) -> list:
+    return [c for c in metrics["collisions"] if c["speeds"].get(c["a"], 0.0) > 0.01]
+
+
 @pytest.mark.parametrize("crosses_at_s", [6.5, 7.0, 7.5])
 def test_a_spectator_crossing_just_ahead_of_the_robots_touches_none_while_it_moves(
     crosses_at_s,
 ):
+    # She walks into the side of a passing robot unless its lanes reach as far sideways as
+    # she walks until it stands (with lanes of fixed width, 0.15 m, each of these touches a
+    # moving robot).
     plan_7_1 = compiled("thesis-7.1")
     if plan_7_1 is None:
         pytest.skip("the crossing times are those of the compiled plan: needs the compiler")
-    world = load_world(WORLDS / "sim-spectator-crossing.toml")
-    walker = dataclasses.replace(world.spectators[0], start_s=crosses_at_s)
-    world = dataclasses.replace(world, spectators=(walker,))
+    m = simulate(plan_7_1, crossing(crosses_at_s), seed=1).metrics
+    assert m["stops"]  # someone waited for her
+    assert moving_contacts(m) == []
+
+
+def test_two_robots_held_back_by_a_spectator_resume_without_blocking_each_other(plan_7_1):
+    # She crosses just ahead of the pair: both stop, both fall off their plan side by side
+    # (0.6 m apart, inside the lane a walking person gets) — and both go on once she passed:
+    # a teammate is placed where its broadcasts say and is no walking person.
+    result = simulate(plan_7_1, crossing(5.0), seed=1)
+    m = result.metrics
+    assert {s["robot"] for s in m["stops"]} == {"R1", "R2"}
+    assert all(s["ended"] for s in m["stops"]) and m["collisions"] == []
+    assert all(r["mode"] == Mode.RUNNING for r in m["robots"].values())
+    sim = result.simulation
+    for i, role in enumerate(sim.roles):
+        last_slot = sim.world.to_world(*plan_7_1.slot_pose(role, plan_7_1.duration))
+        assert math.dist(sim.body.poses[i, :2], last_slot[:2]) < 0.05, role
+    assert result.ok
+
+
+def test_a_spectator_standing_beside_the_path_is_passed_without_a_stop(plan_7_1):
+    # R1's last straight runs along y = 5.1 m, its left side at 5.4 m; she stands (she would
+    # start walking long after the show) with her edge 0.5 m from it: outside the fixed lanes,
+    # inside those of a walking person.
+    world = crossing(1000.0, path=((6.3, 6.15), (6.3, 9.0)))
     m = simulate(plan_7_1, world, seed=1).metrics
-    moving = [c for c in m["collisions"] if c["speeds"].get(c["a"], 0.0) > 0.01]
-    assert moving == []
+    assert m["min_clearance_m"]["spectators"] == pytest.approx(0.5, abs=0.03)
+    assert m["stops"] == [] and m["collisions"] == []
 
 
 def test_a_lidar_dropout_stops_the_robot_within_one_control_period_in_its_error_state(

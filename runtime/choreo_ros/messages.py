@@ -142,6 +142,7 @@ def state_to_json(state: RobotState) -> str:
             "mode": state.mode,
             "reason": state.reason,
             "plan_pose": _list_pose(state.plan_pose),
+            "pose_t": state.pose_t_s,
         }
     )
 
@@ -168,6 +169,7 @@ def state_from_json(text: str) -> RobotState:
         mode,
         _text(obj, "reason", what, optional=True),
         _pose(obj.get("plan_pose"), "plan_pose", what),
+        _number(obj, "pose_t", what, optional=True),
     )
 
 

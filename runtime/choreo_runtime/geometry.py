@@ -139,8 +139,9 @@ class PoseHistory:
     a noisy pose is worse than a bounded error of one sample interval.
     """
 
-    def __init__(self, horizon_s: float = 3.0) -> None:
+    def __init__(self, horizon_s: float = 3.0, rate_radius_m: float = 0.0) -> None:
         self.horizon_s = horizon_s
+        self.rate_radius_m = rate_radius_m
         self._times: List[float] = []
         self._poses: List[Pose] = []
 
@@ -196,6 +197,28 @@ class PoseHistory:
             p0[1] + f * (p1[1] - p0[1]),
             wrap_angle(p0[2] + f * dth),
         )
+
+    def nearest(self, t_s: float) -> Optional[Tuple[float, Pose, Optional[float]]]:
+        """(stamp, pose, rate) of the sample nearest to `t_s`, or None when empty. `rate`
+        (None with a single sample) is how fast the footprint moved around that sample: the
+        larger over the two sample intervals next to it of (distance + radius × turn) / time,
+        for the radius `rate_radius_m` — multiply by a time to bound how far any point of a
+        body of that radius moved."""
+        times = self._times
+        if not times:
+            return None
+        i = bisect.bisect_left(times, t_s)
+        if i == len(times) or (i > 0 and t_s - times[i - 1] <= times[i] - t_s):
+            i -= 1
+        rate: Optional[float] = None
+        for j in (i - 1, i):
+            if j >= 0 and j + 1 < len(times):
+                a, b = self._poses[j], self._poses[j + 1]
+                moved = math.hypot(b[0] - a[0], b[1] - a[1])
+                turn = abs(wrap_angle(b[2] - a[2]))
+                r = (moved + self.rate_radius_m * turn) / (times[j + 1] - times[j])
+                rate = r if rate is None else max(rate, r)
+        return times[i], self._poses[i], rate
 
     def speed(self, t_s: float, window_s: float = 0.2) -> Optional[float]:
         """Signed forward speed (m/s) over the `window_s` before `t_s`, from the poses; None if

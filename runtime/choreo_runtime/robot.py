@@ -134,6 +134,8 @@ class RobotState:
     plan_pose: Optional[Pose] = None
     """`pose` expressed in the plan frame (comparable between robots whatever their world
     frames); None before the plan is anchored."""
+    pose_t_s: Optional[float] = None
+    """When `pose` was measured (sender's clock: its TF stamp); None: at `t_s`."""
 
 
 @dataclass(frozen=True)
@@ -303,6 +305,8 @@ class RobotRuntime:
         self.run_record: List[StepRecord] = []
         self.last_report: Optional[ObstacleReport] = None
         self._teammates: Dict[str, RobotState] = {}
+        self._mate_poses: Dict[str, PoseHistory] = {}
+        """role → its broadcast poses in the plan frame, by their stamps in our clock."""
         self._pending: List[RuntimeEvent] = []
         self._last_command = STOP
         self._last_step_s: Optional[float] = None
@@ -316,10 +320,17 @@ class RobotRuntime:
         reach = cfg.crop_half_size_m * math.sqrt(2.0) + 1.0
         self._mate_reach: Dict[str, Tuple[float, float, float]] = {}
         """role → (length_m, width_m, squared reach distance)."""
+        self._mate_motion: Dict[str, Tuple[float, float]] = {}
+        """role → (top speed, top acceleration) of any point of its footprint."""
         for mate in plan.roles:
             spec = plan.robots[mate]
-            far = reach + 0.5 * math.hypot(spec.length_m, spec.width_m)
+            radius = 0.5 * math.hypot(spec.length_m, spec.width_m)
+            far = reach + radius
             self._mate_reach[mate] = (spec.length_m, spec.width_m, far * far)
+            self._mate_motion[mate] = (
+                spec.v_max_m_s + radius * spec.w_max_rad_s,
+                spec.a_max_m_s2 + radius * spec.alpha_max_rad_s2,
+            )
 
     def _new_sync(self) -> StartSync:
         return StartSync(self.role, self.plan.roles, self.plan.digest, self.config.sync)
@@ -380,6 +391,13 @@ class RobotRuntime:
         known = self._teammates.get(msg.role)
         if known is None or msg.t_s >= known.t_s:
             self._teammates[msg.role] = msg
+        if msg.plan_pose is not None:
+            pose_t = msg.t_s if msg.pose_t_s is None else check_time("pose_t_s", msg.pose_t_s)
+            history = self._mate_poses.get(msg.role)
+            if history is None:
+                radius = 0.5 * math.hypot(*self._mate_reach[msg.role][:2])
+                history = self._mate_poses[msg.role] = PoseHistory(1.0, radius)
+            history.add(pose_t, msg.plan_pose)
 
     def on_sync_message(self, t: float, msg: SyncMessage) -> None:
         """A sync message received at `t`."""
@@ -512,31 +530,47 @@ class RobotRuntime:
     def _teammate_footprints(
         self, stamp: float, t_arrival: float, here: Optional[Pose]
     ) -> List[TeammateFootprint]:
-        """Planned footprints at `stamp` of the teammates that report being on plan; `here`
-        is our pose at the stamp. Runs once per scan for every teammate, so it is lean: each
-        teammate's slot is evaluated once (`Plan.slot_pose`), and teammates whose broadcast
-        places them out of reach are not evaluated at all."""
+        """Where the teammates were at `stamp`, from their pose broadcasts, whatever their
+        mode; `here` is our pose at the stamp. Each teammate's broadcast nearest to the stamp
+        is taken (in the teammate's clock, by the offset the clock check measured) and its
+        footprint grown by how far the teammate can have moved in the time between: that
+        time, plus the clock estimate's uncertainty, × the speed of its footprint around the
+        broadcast (plus what its acceleration limits add over that time, at most its top
+        speed). A teammate silent for `teammate_state_timeout_s`, or whose newest pose near
+        the stamp is that old, is not placed: it is an obstacle like any other."""
         if self.anchor is None or not self._teammates:
             return []
-        plan_time = self.plan_time(stamp)
-        if plan_time is None:
-            return []
         anchor = self.anchor
-        pt = min(max(plan_time, 0.0), self.plan.duration)
-        oldest = t_arrival - self.config.safety.teammate_state_timeout_s
+        cfg = self.config
+        timeout = cfg.safety.teammate_state_timeout_s
+        oldest = t_arrival - timeout
         here_plan = None if here is None else relative(anchor, here)
         out = []
         for role, state in self._teammates.items():
-            if not state.on_plan or state.t_s < oldest:
+            history = self._mate_poses.get(role)
+            if history is None or state.t_s < oldest:
+                continue
+            estimate = self.sync.clock_estimate(role)
+            if estimate is None:
+                offset, clock_error = 0.0, cfg.sync.clock_tolerance_s
+            else:
+                offset, clock_error = estimate.offset_s, estimate.uncertainty_s
+            nearest = history.nearest(stamp + offset)
+            if nearest is None:
+                continue
+            t_b, plan_pose, rate = nearest
+            dt = abs(stamp + offset - t_b) + clock_error
+            if dt > timeout:
                 continue
             length_m, width_m, far_sq = self._mate_reach[role]
-            plan_pose = state.plan_pose
-            if here_plan is not None and plan_pose is not None:
+            if here_plan is not None:
                 px, py = plan_pose[0] - here_plan[0], plan_pose[1] - here_plan[1]
                 if px * px + py * py > far_sq:
                     continue
-            pose = compose(anchor, self.plan.slot_pose(role, pt))
-            out.append(TeammateFootprint(role, pose, length_m, width_m))
+            top, accel = self._mate_motion[role]
+            speed = top if rate is None else min(top, rate + accel * dt)
+            pose = compose(anchor, plan_pose)
+            out.append(TeammateFootprint(role, pose, length_m, width_m, speed * dt, state.on_plan))
         return out
 
     # --- the control step -----------------------------------------------------------------
@@ -598,6 +632,7 @@ class RobotRuntime:
                 self.mode,
                 self.reason,
                 None if pose is None or self.anchor is None else relative(self.anchor, pose),
+                None if pose is None else pose_t,
             )
         record = StepRecord(
             t,

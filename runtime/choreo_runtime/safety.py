@@ -6,10 +6,14 @@ Obstacle detection (thesis §5.2), per cloud, all numpy over the whole cloud:
 1. Crop first — a 4 × 4 m square around base_link — together with the height band 0.10–1.5 m
    (lower points are the floor, higher ones the ceiling), in one boolean mask; only the
    surviving x, y are copied, as float32: the output cloud is flat (z = 0).
-2. Teammates: points inside a teammate's *planned* footprint at the scan's stamp, grown by
-   `teammate_margin_m` (the verifier's clearance margin), are dropped while that teammate
-   reports being on plan; otherwise a formation would stop for itself in every turn. A teammate
-   that is off plan, or silent, is an obstacle like any other.
+2. Teammates: every teammate is placed where its own pose broadcasts put it at the scan's
+   stamp (`RobotRuntime` takes the broadcast nearest the stamp and grows the footprint by the
+   time between × the teammate's speed), grown by `teammate_margin_m` (the verifier's
+   clearance margin), whatever its mode. Its points are dropped while it reports being on
+   plan (otherwise a formation would stop for itself in every turn); while it is off plan they
+   stay obstacles, but in the lanes of fixed width (4.): a robot's motion is known from its
+   broadcasts, it is no person who may step sideways unseen. A silent teammate is an obstacle
+   like any other.
 3. Lag: a cloud is about 0.3 s old when it arrives (thesis §7.2.2: a robot hit another because of
    it). The points are kept in the frame of base_link at the scan's stamp together with the
    robot's pose then, and shifted by the robot's own motion since the stamp whenever they are
@@ -23,8 +27,14 @@ Obstacle detection (thesis §5.2), per cloud, all numpy over the whole cloud:
    that stopped is behind its slot and will speed up to catch up, and with a release at the
    standstill distance it would creep towards the obstacle in stop-and-go steps.
    `stop_front` blocks forward motion only: reversing away stays possible (and vice versa).
-   Optionally (`person_speed_m_s` > 0) the lanes widen by that speed × the cloud's age, for
-   people who walked towards the robot since the scan; off by default (see the field).
+5. Walking people: a point whose place the cloud 0.3 s older saw free (its ray went farther)
+   and near which that cloud had no point is something that moved in — a person walking
+   (`walked_in`). For those points the lanes reach farther sideways: as far as a person walks
+   at `person_speed_m_s` (1.2 m/s) until the robot stands — the cloud's age, the reaction time
+   and the braking time v / decel (0.15 + 1.2 × (0.3 + 0.2 + 0.7) = 1.59 m at 0.7 m/s).
+   Walls, boxes, people standing and the surfaces of them a moving robot only now sees keep
+   the fixed lanes, so an empty room and a person standing beside the path stop nobody. A
+   raised flag keeps the width its lanes had when it was raised, like the release distance.
 
 When a stop actually holds the robot back, the `Announcer` says "Obstacle is too close, I have
 to stop" and then beeps every 3 s until the way is clear. The `Watchdog` turns three
@@ -81,14 +91,17 @@ class SafetyConfig:
     stop_distance_rear_m: float = 0.55
     side_margin_m: float = 0.15
     """How far beyond the robot's sides the stop lanes reach (for a cloud of age 0)."""
-    person_speed_m_s: float = 0.0
-    """Speed assumed for a person walking towards the robot's side: the lanes are widened by
-    this speed × the cloud's age, so that someone who stepped towards the robot since the
-    scan was taken (0.36 m in a 0.3 s LIDAR lag at 1.2 m/s) is still inside them. Default 0:
-    lanes of fixed width (the thesis's). Not on by default because a formation then stops
-    for itself: a robot held back by an obstacle falls off its plan, its side-by-side
-    teammate is no longer masked and lies inside the widened lane, so it stops as well, and
-    the two hold each other back for good (measured on the spectator-crossing world)."""
+    person_speed_m_s: float = 1.2
+    """Walking speed assumed for a person (the must-show's 1.2 m/s). For points that walked in
+    (module docstring, 5.) the lanes reach `side_margin_m` + this speed × (cloud age +
+    `reaction_time_s` + speed / deceleration) beyond the sides: a person who walks straight
+    at the robot's side from outside that reach finds it standing. 0: lanes of fixed width
+    for everything (the thesis's), and the walking test is skipped."""
+    motion_window_s: float = 0.3
+    """A point counts as walking when the cloud this much older saw its place free (see
+    `walked_in`)."""
+    motion_tolerance_m: float = 0.10
+    """... within this distance (up to 2.1 × it, by the cell binning of `unseen_points`)."""
     reaction_time_s: float = 0.2
     """Latency left after the lag correction: one scan interval plus one control period."""
     brake_decel_m_s2: Optional[float] = None
@@ -120,12 +133,19 @@ def stop_distance(
 
 @dataclass(frozen=True)
 class TeammateFootprint:
-    """A teammate's planned footprint at a scan's stamp, in the robot's world frame."""
+    """Where a teammate was at a scan's stamp, in the robot's world frame: its footprint at
+    `pose` (from its own pose broadcasts), grown by `grow_m` beyond the teammate margin for
+    how far it may be from that pose (the broadcast's age at the stamp × its speed)."""
 
     role: str
     pose: Pose
     length_m: float
     width_m: float
+    grow_m: float = 0.0
+    on_plan: bool = True
+    """The teammate reports being on plan: its points are ignored altogether. Otherwise they
+    are tested in the stop lanes without the widening for walking people (see
+    `SafetyConfig.person_speed_m_s`)."""
 
 
 @dataclass(frozen=True)
@@ -140,6 +160,10 @@ class ObstacleCloud:
     points_xy: NDArray[Any] = field(repr=False)
     n_input: int = 0
     n_teammate_masked: int = 0
+    walking: Optional[NDArray[Any]] = field(default=None, repr=False)
+    """Per point of `points_xy`: whether it may belong to a walking person (it was not there
+    `motion_window_s` earlier, and is no teammate's); those get the widened lanes. None:
+    none may (the widening is off)."""
 
 
 @dataclass(frozen=True)
@@ -234,6 +258,54 @@ def crop_cloud(points_xyz: NDArray[Any], config: SafetyConfig) -> NDArray[Any]:
     return out
 
 
+def inside_teammates(
+    points_xy: NDArray[Any],
+    pose_at_stamp: Pose,
+    teammates: Sequence[TeammateFootprint],
+    margin_m: float,
+    crop_half_size_m: float,
+) -> Tuple[List[int], Optional[NDArray[Any]]]:
+    """Which of `points_xy` (base_link at the stamp) lie inside which teammate's footprint
+    grown by `margin_m` + its `grow_m`: (indices into `teammates` of those within reach of
+    the crop square, a (K, M) boolean array with a row per such teammate), or ([], None).
+
+    All teammates at once: one matrix product takes every point into every teammate's frame
+    ((2K, M): a row of along-track and one of lateral offsets per teammate), and a point is
+    inside a teammate when the larger of |along| − half length and |lateral| − half width is
+    ≤ 0. A handful of numpy calls whatever the number of teammates: per teammate, the calls
+    would cost more than the arithmetic on a few thousand points.
+    """
+    if not teammates or len(points_xy) == 0:
+        return [], None
+    reach = crop_half_size_m * math.sqrt(2.0)
+    index: List[int] = []
+    rows: List[Tuple[float, float]] = []
+    offsets: List[float] = []
+    limits: List[float] = []
+    for k, mate in enumerate(teammates):
+        tx, ty, tth = relative(pose_at_stamp, mate.pose)
+        half_l = 0.5 * mate.length_m + margin_m + mate.grow_m
+        half_w = 0.5 * mate.width_m + margin_m + mate.grow_m
+        if math.hypot(tx, ty) > reach + math.hypot(half_l, half_w):
+            continue  # entirely outside the crop square
+        c, s = math.cos(tth), math.sin(tth)
+        index.append(k)
+        rows += [(c, s), (-s, c)]
+        offsets += [-(c * tx + s * ty), s * tx - c * ty]
+        limits += [half_l, half_w]
+    if not rows:
+        return [], None
+    dtype = points_xy.dtype
+    frame = np.array(rows, dtype=dtype)
+    uv = frame @ points_xy.T  # (2K, M)
+    uv += np.array(offsets, dtype=dtype)[:, None]
+    np.abs(uv, out=uv)
+    # a − b ≤ 0 exactly when a ≤ b in IEEE arithmetic, so this is the plain box test.
+    uv -= np.array(limits, dtype=dtype)[:, None]
+    inside: NDArray[Any] = np.maximum(uv[0::2], uv[1::2]) <= 0.0
+    return index, inside
+
+
 def mask_teammates(
     points_xy: NDArray[Any],
     pose_at_stamp: Pose,
@@ -242,50 +314,22 @@ def mask_teammates(
     crop_half_size_m: float,
 ) -> NDArray[Any]:
     """`points_xy` (base_link at the stamp) without those inside any teammate's footprint
-    grown by `margin_m`.
-
-    All teammates at once: one matrix product takes every point into every teammate's frame
-    ((2K, M): a row of along-track and one of lateral offsets per teammate), and a point is
-    masked when, for some teammate, the larger of |along| − half length and |lateral| − half
-    width is ≤ 0. A handful of numpy calls whatever the number of teammates: per teammate,
-    the calls would cost more than the arithmetic on a few thousand points.
-    """
-    if not teammates or len(points_xy) == 0:
+    grown by `margin_m` (+ its `grow_m`), whether it is on plan or not."""
+    _, inside = inside_teammates(points_xy, pose_at_stamp, teammates, margin_m, crop_half_size_m)
+    if inside is None:
         return points_xy
-    reach = crop_half_size_m * math.sqrt(2.0)
-    rows: List[Tuple[float, float]] = []
-    offsets: List[float] = []
-    limits: List[float] = []
-    for mate in teammates:
-        tx, ty, tth = relative(pose_at_stamp, mate.pose)
-        half_l = 0.5 * mate.length_m + margin_m
-        half_w = 0.5 * mate.width_m + margin_m
-        if math.hypot(tx, ty) > reach + math.hypot(half_l, half_w):
-            continue  # entirely outside the crop square
-        c, s = math.cos(tth), math.sin(tth)
-        rows += [(c, s), (-s, c)]
-        offsets += [-(c * tx + s * ty), s * tx - c * ty]
-        limits += [half_l, half_w]
-    if not rows:
-        return points_xy
-    dtype = points_xy.dtype
-    frame = np.array(rows, dtype=dtype)
-    uv = frame @ points_xy.T  # (2K, M)
-    uv += np.array(offsets, dtype=dtype)[:, None]
-    np.abs(uv, out=uv)
-    # a − b ≤ 0 exactly when a ≤ b in IEEE arithmetic, so this is the plain box test.
-    uv -= np.array(limits, dtype=dtype)[:, None]
-    outside = np.maximum(uv[0::2], uv[1::2]).min(axis=0) > 0.0
     # compress: a third of the time of boolean indexing on rows of a small (M, 2) array.
-    kept: NDArray[Any] = np.compress(outside, points_xy, axis=0)
+    kept: NDArray[Any] = np.compress(~inside.any(axis=0), points_xy, axis=0)
     return kept
 
 
 def lane_distances(
-    points_xy: NDArray[Any], length_m: float, width_m: float, side_margin_m: float
+    points_xy: NDArray[Any], length_m: float, width_m: float, side_margin_m: Any
 ) -> Tuple[float, float]:
     """(front_m, rear_m): distance from the front (rear) bumper of the nearest point in the
-    front (rear) half of the stop lane; 0 for a point inside the footprint, inf if none."""
+    front (rear) half of the stop lane; 0 for a point inside the footprint, inf if none.
+    `side_margin_m`: how far the lane reaches beyond the sides, one for all points or an
+    array with one per point."""
     if len(points_xy) == 0:
         return math.inf, math.inf
     x = points_xy[:, 0]
@@ -298,6 +342,79 @@ def lane_distances(
     front_m = max(float(front.min()) - half, 0.0) if len(front) else math.inf
     rear_m = max(-float(rear.max()) - half, 0.0) if len(rear) else math.inf
     return front_m, rear_m
+
+
+_CELL_KEY = 1 << 32
+_NEAR_CELLS = tuple(dx * _CELL_KEY + dy for dx in range(-2, 3) for dy in range(-2, 3))
+
+
+def unseen_points(
+    points_xy: NDArray[Any], earlier_xy: NDArray[Any], tolerance_m: float
+) -> NDArray[Any]:
+    """Which of `points_xy` have no point of `earlier_xy` (same frame) near them: a boolean
+    per point. Both are binned into square cells of `tolerance_m` / 2; a point counts as
+    seen when an earlier point lies in one of the 5 × 5 cells around its own — so every
+    earlier point within `tolerance_m` counts, and none farther than 2.12 × it.
+    Sorting the cell keys is the whole cost (numpy only, no k-d tree)."""
+    if len(earlier_xy) == 0:
+        return np.ones(len(points_xy), dtype=bool)
+    if len(points_xy) == 0:
+        return np.zeros(0, dtype=bool)
+    cell = 0.5 * tolerance_m
+
+    def keys(xy: NDArray[Any]) -> NDArray[Any]:
+        ij = np.floor(np.asarray(xy, dtype=np.float64) / cell).astype(np.int64)
+        return ij[:, 0] * _CELL_KEY + ij[:, 1]
+
+    earlier = np.unique(keys(earlier_xy))
+    near = (keys(points_xy)[:, None] + np.array(_NEAR_CELLS, dtype=np.int64)).ravel()
+    at = np.searchsorted(earlier, near)
+    at[at == len(earlier)] = 0
+    hit = (earlier[at] == near).reshape(len(points_xy), len(_NEAR_CELLS))
+    unseen: NDArray[Any] = ~hit.any(axis=1)
+    return unseen
+
+
+BEARING_BINS = 180
+"""Bearing sectors (2° each) of the free-space test in `walked_in`: at least one ray of any
+LIDAR with 180 rays or more per turn falls into each."""
+
+
+def walked_in(
+    points_xy: NDArray[Any], earlier_xy: NDArray[Any], tolerance_m: float, crop_half_size_m: float
+) -> NDArray[Any]:
+    """Which of `points_xy` are something that moved there since the cloud `earlier_xy` (both
+    in base_link of the earlier scan, whose LIDAR sat at the origin): a boolean per point.
+
+    A point moved in when (1) its place was inside the earlier crop square (farther than
+    2.2 × `tolerance_m` from its edge: otherwise nothing is known), (2) the earlier scan saw
+    it free: the nearest earlier point in its 2° bearing sector lies more than `tolerance_m`
+    beyond it (or there is none: those rays left the square), and (3) no earlier point lies
+    within `tolerance_m` of it (`unseen_points`). Walls, boxes and people standing were there
+    before; so were the surfaces of them that a moving robot only now sees — the earlier
+    rays ended on them, or before them — while a person who walked in stands where the
+    earlier rays passed through."""
+    inner = crop_half_size_m - 2.2 * tolerance_m
+    walked: NDArray[Any] = np.abs(points_xy).max(axis=1) <= inner
+    if not walked.any():
+        return walked
+    width = 2.0 * math.pi / BEARING_BINS
+
+    def sectors(xy: NDArray[Any]) -> Tuple[NDArray[Any], NDArray[Any]]:
+        x = xy[:, 0].astype(np.float64)
+        y = xy[:, 1].astype(np.float64)
+        k = np.floor((np.arctan2(y, x) + math.pi) / width).astype(np.int64) % BEARING_BINS
+        return k, np.hypot(x, y)
+
+    nearest = np.full(BEARING_BINS, np.inf)
+    if len(earlier_xy):
+        k, r = sectors(earlier_xy)
+        np.minimum.at(nearest, k, r)
+    k, r = sectors(points_xy)
+    walked &= nearest[k] > r + tolerance_m
+    if walked.any():
+        walked[walked] = unseen_points(points_xy[walked], earlier_xy, tolerance_m)
+    return walked
 
 
 def virtual_force(
@@ -357,6 +474,9 @@ class SafetyMonitor:
             raise ValueError("brake deceleration must be positive")
         self.cloud: Optional[ObstacleCloud] = None
         self.state = SafetyState()
+        self._seen: List[Tuple[float, Pose, NDArray[Any]]] = []
+        """(stamp, pose then, x, y in base_link then) of the recent clouds' obstacle points,
+        teammates excluded."""
         # Speed (signed) the flags were last decided on; process_cloud re-uses it.
         self._speed_m_s = 0.0
 
@@ -391,21 +511,60 @@ class SafetyMonitor:
         cfg = self.config
         cropped = crop_cloud(points_xyz, cfg)
         n_input = int(np.shape(points_xyz)[0])
-        kept = cropped
-        if pose_at_stamp is not None:
-            kept = mask_teammates(
+        points = cropped
+        n_others = len(cropped)
+        n_masked = 0
+        if pose_at_stamp is None:
+            pose_now = None
+        else:
+            index, inside = inside_teammates(
                 cropped, pose_at_stamp, teammates, cfg.teammate_margin_m, cfg.crop_half_size_m
             )
-        else:
-            pose_now = None
+            if inside is not None:
+                anyone = inside.any(axis=0)
+                others = np.compress(~anyone, cropped, axis=0)
+                n_others = len(others)
+                ignored_rows = [r for r, k in enumerate(index) if teammates[k].on_plan]
+                if ignored_rows:
+                    ignored = inside[ignored_rows].any(axis=0)
+                    n_masked = int(np.count_nonzero(ignored))
+                    anyone &= ~ignored
+                # Off-plan teammates stay obstacles, after the others (never "walking").
+                points = np.concatenate([others, np.compress(anyone, cropped, axis=0)])
+        walking = None
+        if cfg.person_speed_m_s > 0.0:
+            walking = np.zeros(len(points), dtype=bool)
+            walking[:n_others] = self._unseen(stamp_s, pose_at_stamp, points[:n_others])
         self.cloud = ObstacleCloud(
-            stamp_s, arrival_s, pose_at_stamp, kept, n_input, len(cropped) - len(kept)
+            stamp_s, arrival_s, pose_at_stamp, points, n_input, n_masked, walking
         )
         points_now = self.points_at(pose_now)
-        state = self._decide(points_now, self._speed_m_s, arrival_s - stamp_s)
-        return ObstacleReport(
-            stamp_s, arrival_s, state, points_now, n_input, len(cropped) - len(kept)
-        )
+        state = self._decide(points_now, walking, self._speed_m_s, arrival_s - stamp_s)
+        return ObstacleReport(stamp_s, arrival_s, state, points_now, n_input, n_masked)
+
+    def _unseen(
+        self, stamp_s: float, pose_at_stamp: Optional[Pose], points_xy: NDArray[Any]
+    ) -> NDArray[Any]:
+        """Which of `points_xy` (base_link at the stamp) may be walking: their place was seen
+        free in the cloud `motion_window_s` earlier — the ray towards it went farther — and no
+        point of that cloud lay near them (see `walked_in`). All of them without a pose or an
+        earlier cloud. Remembers these points."""
+        cfg = self.config
+        if pose_at_stamp is None:
+            self._seen = []
+            return np.ones(len(points_xy), dtype=bool)
+        earlier = None
+        for entry in self._seen:
+            if entry[0] <= stamp_s - cfg.motion_window_s + 1e-6:
+                earlier = entry
+        keep_from = stamp_s - 2.0 * cfg.motion_window_s
+        self._seen = [e for e in self._seen if keep_from <= e[0] < stamp_s]
+        self._seen.append((stamp_s, pose_at_stamp, points_xy))
+        if earlier is None:
+            return np.ones(len(points_xy), dtype=bool)
+        _, earlier_pose, earlier_xy = earlier
+        there = transform_points(relative(earlier_pose, pose_at_stamp), points_xy)
+        return walked_in(there, earlier_xy, cfg.motion_tolerance_m, cfg.crop_half_size_m)
 
     def points_at(self, pose_now: Optional[Pose]) -> NDArray[Any]:
         """The last cloud's obstacle points in base_link at `pose_now` (float32, (M, 2))."""
@@ -430,17 +589,38 @@ class SafetyMonitor:
         age_s = 0.0
         if cloud is not None:
             age_s = (t_s if t_s is not None else cloud.arrival_s) - cloud.stamp_s
-        return self._decide(self.points_at(pose_now), v_now_m_s, age_s)
+        walking = None if cloud is None else cloud.walking
+        return self._decide(self.points_at(pose_now), walking, v_now_m_s, age_s)
 
-    def side_margin(self, age_s: float) -> float:
-        """How far beyond the robot's sides the lanes reach for a cloud `age_s` old."""
+    def side_margin(self, age_s: float, speed_m_s: float = 0.0) -> float:
+        """How far beyond the robot's sides the lanes reach for a cloud `age_s` old, at
+        `speed_m_s`: as far as a person walks until the robot stands — the cloud's age, the
+        reaction time and the braking time (see `SafetyConfig.person_speed_m_s`)."""
         cfg = self.config
-        return cfg.side_margin_m + cfg.person_speed_m_s * max(age_s, 0.0)
+        if cfg.person_speed_m_s <= 0.0:
+            return cfg.side_margin_m
+        walk_s = max(age_s, 0.0) + cfg.reaction_time_s + abs(speed_m_s) / self.brake_decel_m_s2
+        return cfg.side_margin_m + cfg.person_speed_m_s * walk_s
 
-    def _decide(self, points_now: NDArray[Any], v_m_s: float, age_s: float) -> SafetyState:
+    def _decide(
+        self,
+        points_now: NDArray[Any],
+        walking: Optional[NDArray[Any]],
+        v_m_s: float,
+        age_s: float,
+    ) -> SafetyState:
         cfg = self.config
-        side_m = self.side_margin(age_s)
-        front_m, rear_m = lane_distances(points_now, self.length_m, self.width_m, side_m)
+        side_m = self.side_margin(age_s, v_m_s)
+        if self.state.stop_front or self.state.stop_rear:
+            # Like the release distance, the lanes of a raised flag keep the width they had
+            # when it was raised: a robot that stopped would speed up again and stop again.
+            side_m = max(side_m, self.state.side_margin_m)
+        side: Any = cfg.side_margin_m
+        if walking is not None and walking.any():
+            # Walking people get the wide lanes; walls, boxes, people standing and teammates
+            # (whose motion their broadcasts tell) the fixed ones.
+            side = np.where(walking, side_m, cfg.side_margin_m)
+        front_m, rear_m = lane_distances(points_now, self.length_m, self.width_m, side)
         front_limit = self.limit_front(max(v_m_s, 0.0))
         rear_limit = self.limit_rear(max(-v_m_s, 0.0))
         release_front = self.limit_front(self.v_max_m_s) + cfg.release_margin_m
@@ -470,6 +650,7 @@ class SafetyMonitor:
         """Forget the last cloud and the flags (after an operator reset)."""
         self.cloud = None
         self.state = SafetyState()
+        self._seen = []
 
 
 def gate(command: VelocityCommand, state: SafetyState) -> Tuple[VelocityCommand, bool]:

@@ -34,7 +34,16 @@ def test_a_sync_message_round_trips_exactly():
 
 def test_a_state_round_trips_exactly():
     state = RobotState(
-        "R1", 12.5, (1.0, -2.0, 0.5), 3.25, True, "stop_front", "running", None, (0.1, 0.2, 0.3)
+        "R1",
+        12.5,
+        (1.0, -2.0, 0.5),
+        3.25,
+        True,
+        "stop_front",
+        "running",
+        None,
+        (0.1, 0.2, 0.3),
+        12.48,
     )
     assert state_from_json(state_to_json(state)) == state
     waiting = RobotState("R2", 1.0, None, None, False, "clear", "waiting")

@@ -455,6 +455,37 @@ def test_teammates_at_their_planned_slots_do_not_stop_each_other_in_a_corner():
         assert robot.runtime.last_report.n_teammate_masked > 0
 
 
+def test_a_teammate_off_its_slot_but_on_plan_is_masked_where_its_broadcasts_put_it():
+    # R2 runs 0.25 m ahead of its slot (within the 0.3 m on-plan tolerance), 0.13 m beside
+    # R1: its front sticks out of its planned footprint into R1's lane. It is masked where it
+    # is, not where its plan says.
+    _, world = side_by_side_world(r2_offset=(0.25, 0.0, 0.0), r2_from_s=0.0)
+    world.run_until_started()
+    r1 = world.robots["R1"].runtime
+    world.run_until(r1.sync.start_s + 8.0)
+    states = [o.state for o in world.robots["R2"].outputs if o.state and o.state.plan_time_s]
+    assert states and all(s.on_plan for s in states if s.plan_time_s > 0.0)
+    assert r1_stops(world) == []
+    assert r1.last_report.n_teammate_masked > 0
+
+
+def test_a_teammates_footprint_grows_with_the_age_of_its_broadcast_pose():
+    _, world = side_by_side_world()
+    world.run_until_started()
+    r1 = world.robots["R1"].runtime
+    world.run_until(r1.sync.start_s + 3.0)
+    t = world.robots["R1"].outputs[-1].t_s
+    here = r1.history.at(t)
+    (fresh,) = r1._teammate_footprints(t, t, here)
+    (older,) = r1._teammate_footprints(t - 0.3, t, here)  # between broadcasts: ≤ 0.05 s off
+    (stale,) = r1._teammate_footprints(t + 0.3, t + 0.3, here)  # 0.3 s after the newest
+    assert fresh.grow_m < 0.05 and older.grow_m < 0.05
+    # R2 drives at about 0.7 m/s: 0.3 s later it may be 0.2 m or more from where it was.
+    assert 0.2 < stale.grow_m < 0.5
+    # Older than the teammate timeout (0.5 s): not placed at all, an obstacle.
+    assert r1._teammate_footprints(t + 0.6, t + 0.6, here) == []
+
+
 def test_the_same_teammate_without_its_state_broadcast_is_an_obstacle():
     _, world = side_by_side_world()
     r1 = world.robots["R1"].runtime

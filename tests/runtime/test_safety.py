@@ -19,6 +19,7 @@ from choreo_runtime.safety import (
     gate,
     mask_teammates,
     stop_distance,
+    unseen_points,
     virtual_force,
 )
 
@@ -98,7 +99,7 @@ def test_a_point_behind_stops_reversing_but_allows_driving_on():
 
 
 def test_points_beside_the_lane_or_beyond_the_stop_distance_do_not_stop():
-    m = monitor()
+    m = monitor(person_speed_m_s=0.0)  # lanes of fixed width
     pts = cloud(
         (HALF + 0.60, 0.0, 0.5), (0.0, WIDTH / 2 + 0.2, 0.5), (HALF + 0.3, -WIDTH / 2 - 0.2, 0.5)
     )
@@ -107,22 +108,74 @@ def test_points_beside_the_lane_or_beyond_the_stop_distance_do_not_stop():
     assert not state.stop_front and not state.stop_rear
 
 
-def test_the_lanes_widen_by_a_persons_walk_over_the_clouds_age():
-    # 0.25 m beyond the side and 0.2 m ahead of the bumper: outside a fresh cloud's lane
-    # (0.15 m), inside that of a cloud 0.3 s old (0.15 + 1.2 · 0.3 = 0.51 m): she may have
-    # walked 0.36 m towards the robot since the scan.
-    beside = cloud((HALF + 0.2, WIDTH / 2 + 0.25, 0.5))
+def test_the_lanes_widen_by_a_persons_walk_until_the_robot_stands():
+    # A point nobody saw before, 0.5 m beyond the side and 0.2 m ahead of the bumper. The
+    # lane reaches 0.15 m + 1.2 m/s × (cloud age + 0.2 s reaction + speed / 1 m/s² braking):
+    # 0.39 m for a fresh cloud at rest, 0.75 m for one 0.3 s old, 1.23 m for a fresh one at
+    # 0.7 m/s.
+    beside = cloud((HALF + 0.2, WIDTH / 2 + 0.5, 0.5))
     origin = (0.0, 0.0, 0.0)
-    m = monitor(person_speed_m_s=1.2)
+    m = monitor()
+    assert m.config.person_speed_m_s == 1.2  # the default
     m.process_cloud(0.0, 0.0, beside, origin, origin)
     fresh = m.assess(origin, 0.0, t_s=0.0)
-    assert not fresh.stop_front and fresh.side_margin_m == pytest.approx(0.15)
+    assert not fresh.stop_front and fresh.side_margin_m == pytest.approx(0.39)
     old = m.assess(origin, 0.0, t_s=0.3)
-    assert old.stop_front and old.side_margin_m == pytest.approx(0.51)
-    assert m.process_cloud(0.4, 0.1, beside, origin, origin).stop_front  # age at arrival
-    fixed = monitor()  # the default: lanes of fixed width
+    assert old.stop_front and old.side_margin_m == pytest.approx(0.75)
+    moving = monitor()
+    moving.process_cloud(0.0, 0.0, beside, origin, origin)
+    fast = moving.assess(origin, 0.7, t_s=0.0)
+    assert fast.stop_front and fast.side_margin_m == pytest.approx(1.23)
+    assert monitor().process_cloud(0.4, 0.1, beside, origin, origin).stop_front  # age 0.3
+    fixed = monitor(person_speed_m_s=0.0)
     fixed.process_cloud(0.3, 0.0, beside, origin, origin)
-    assert not fixed.assess(origin, 0.0, t_s=0.3).stop_front
+    assert not fixed.assess(origin, 0.7, t_s=0.3).stop_front
+    assert fixed.state.side_margin_m == pytest.approx(0.15)
+
+
+def test_what_stood_still_gets_the_fixed_lanes_and_what_walked_in_the_wide_ones():
+    # A post 0.5 m beyond the side, in every cloud: after the first 0.3 s it is known to
+    # stand, and the robot passes it at speed. A person who was not there 0.3 s ago, at the
+    # same place, stops it.
+    origin = (0.0, 0.0, 0.0)
+    post = (HALF + 0.2, WIDTH / 2 + 0.5, 0.5)
+    m = monitor()
+    for k in range(4):
+        m.process_cloud(0.1 * k, 0.1 * k, cloud(post), origin, origin)
+        m.assess(origin, 0.0, t_s=0.1 * k)  # at rest: the first clouds' lanes reach 0.39 m
+    m.process_cloud(0.4, 0.4, cloud(post), origin, origin)
+    assert m.cloud is not None and not m.cloud.walking.any()
+    assert not m.assess(origin, 0.7, t_s=0.4).stop_front
+    walker = (HALF + 0.2, -(WIDTH / 2 + 0.5), 0.5)  # the same, on the other side
+    m.process_cloud(0.5, 0.5, cloud(post, walker), origin, origin)
+    assert m.cloud.walking.tolist() == [False, True]
+    assert m.assess(origin, 0.7, t_s=0.5).stop_front
+
+
+def test_where_the_earlier_cloud_could_not_look_nothing_counts_as_walking():
+    # The robot turned 90° left in 0.3 s: a wall point 1.9 m to its new front was outside
+    # the earlier crop square (2.0 m ahead of it and 1.9 m to its right). It is not known
+    # to walk; a point that was inside the earlier square and not seen there is.
+    m = monitor()
+    m.process_cloud(0.0, 0.0, cloud((1.0, 1.0, 0.5)), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    turned = (0.0, 0.0, math.pi / 2)
+    m.process_cloud(0.3, 0.3, cloud((1.9, -1.9, 0.5), (0.5, 0.5, 0.5)), turned, turned)
+    assert m.cloud is not None and m.cloud.walking.tolist() == [False, True]
+
+
+def test_unseen_points_match_earlier_points_within_the_tolerance_only():
+    earlier = np.array([[1.0, 1.0], [-3.0, 2.0]])
+    points = np.array(
+        [
+            [1.07, 1.07],  # 0.099 m away: seen
+            [1.0, 0.91],  # 0.09 m: seen
+            [1.0, 1.25],  # 0.25 m: beyond 2.12 × 0.10 m, unseen
+            [-3.0, 2.3],  # 0.3 m: unseen
+        ]
+    )
+    assert unseen_points(points, earlier, 0.10).tolist() == [False, False, True, True]
+    assert unseen_points(points, earlier[:0], 0.10).all()
+    assert unseen_points(points[:0], earlier, 0.10).shape == (0,)
 
 
 def test_the_stop_distance_grows_with_speed():
@@ -175,6 +228,35 @@ def test_points_inside_a_teammates_grown_footprint_are_masked():
     )
     kept = mask_teammates(pts, (0.0, 0.0, 0.0), [mate], margin_m=0.10, crop_half_size_m=2.0)
     np.testing.assert_allclose(kept, [[0.0, 0.55], [HALF + 0.3, 0.0]], atol=1e-6)
+
+
+def test_an_off_plan_teammate_is_an_obstacle_in_the_fixed_lanes_an_on_plan_one_is_ignored():
+    # A teammate beside the robot, 0.30 m from its side: inside the lane a walking person
+    # gets (0.39 m at rest), outside the fixed one (0.15 m). Off plan, its points are
+    # obstacles, but its motion is known: the fixed lane. 0.10 m from the side it stops us.
+    origin = (0.0, 0.0, 0.0)
+
+    def state(gap_m, on_plan):
+        y = WIDTH + gap_m
+        body = cloud(*[(x, y - WIDTH / 2, 0.5) for x in np.linspace(-HALF, HALF, 13)])
+        mate = TeammateFootprint("R2", (0.0, y, 0.0), LENGTH, WIDTH, on_plan=on_plan)
+        m = monitor()
+        report = m.process_cloud(0.0, 0.0, body, origin, origin, [mate])
+        return report, m.assess(origin, 0.0, t_s=0.0)
+
+    report, far = state(0.30, on_plan=False)
+    assert not far.stop_front and report.n_teammate_masked == 0
+    assert len(report.points_xy) == 13  # still published as obstacles
+    assert state(0.10, on_plan=False)[1].stop_front
+    report, near_on_plan = state(0.10, on_plan=True)
+    assert not near_on_plan.stop_front and report.n_teammate_masked == 13
+
+
+def test_a_teammates_footprint_grows_by_its_staleness():
+    mate = TeammateFootprint("R2", (0.0, 1.0, 0.0), LENGTH, WIDTH, grow_m=0.2)
+    pts = np.array([[0.0, 0.55], [0.0, 0.35]], dtype=np.float32)  # 0.25 and 0.45 m outside
+    kept = mask_teammates(pts, (0.0, 0.0, 0.0), [mate], margin_m=0.10, crop_half_size_m=2.0)
+    np.testing.assert_allclose(kept, [[0.0, 0.35]], atol=1e-6)
 
 
 def test_teammate_footprint_is_placed_in_the_frame_of_the_scan():
