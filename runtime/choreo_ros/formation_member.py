@@ -19,11 +19,15 @@ alone on the master), `model` (the robot model this robot is; the start is refus
 plan says otherwise; "" skips the check), `controller` (tracking | thesis), `plan_origin`
 ("x y yaw" of the plan frame in `map`, m and rad; "" anchors at the robot's pose, the thesis's
 way), `rate_hz`, `run_log` (path; "" → `$ROS_HOME/choreo/<role>-<date>.jsonl`), `sound`
-(auto | sound_play | espeak-ng | log), `points_topic` (default `points_filtered`).
+(auto | sound_play | espeak-ng | log), `points_topic` (default `points_filtered`),
+`person_speed` (m/s, `SafetyConfig.person_speed_m_s`, default 1.2; 0: lanes of fixed width)
+and `actuator_lag` (s, `RuntimeConfig.actuator_lag_s`, default 0). Both are written to the
+run log's header.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import threading
@@ -36,7 +40,7 @@ from choreo_runtime.control import CONTROLLERS
 from choreo_runtime.geometry import RuntimeInputError
 from choreo_runtime.plan import Plan, PlanError, load_plan
 from choreo_runtime.robot import Mode, RobotRuntime, RuntimeConfig, StepOutput
-from choreo_runtime.safety import ObstacleReport, SafetyState
+from choreo_runtime.safety import ObstacleReport, SafetyConfig, SafetyState
 from choreo_runtime.sync import SyncPhase
 from geometry_msgs.msg import Twist
 from sensor_msgs.msg import PointCloud2
@@ -362,6 +366,20 @@ def required_param(name: str) -> str:
     return str(rospy.get_param("~" + name))
 
 
+def float_param(name: str, default: float) -> float:
+    """The private parameter `name` as a number ≥ 0 (`default` when unset), or exit saying
+    what is wrong with it."""
+    value = rospy.get_param("~" + name, default)
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = math.nan
+    if not (math.isfinite(number) and number >= 0.0):
+        rospy.logfatal("parameter ~%s must be a number >= 0, got %r", name, value)
+        sys.exit(1)
+    return number
+
+
 def load(plan_path: str) -> Plan:
     """The plan at `plan_path`, or exit with the reason (a node without a plan cannot run)."""
     try:
@@ -388,7 +406,14 @@ def main(argv: Optional[List[str]] = None) -> None:
     try:
         names = topics.RobotNames(robot, role)
         origin = parse_pose(origin_text) if str(origin_text).strip() else None
-        config = RuntimeConfig(control_period_s=1.0 / rate_hz, keep_record=False)
+        config = RuntimeConfig(
+            control_period_s=1.0 / rate_hz,
+            actuator_lag_s=float_param("actuator_lag", RuntimeConfig.actuator_lag_s),
+            keep_record=False,
+            safety=SafetyConfig(
+                person_speed_m_s=float_param("person_speed", SafetyConfig.person_speed_m_s)
+            ),
+        )
         runtime = RobotRuntime(plan, role, controller, origin, config)
     except ValueError as exc:
         rospy.logfatal("cannot start: %s", exc)
@@ -412,6 +437,8 @@ def main(argv: Optional[List[str]] = None) -> None:
             "controller": controller,
             "plan_origin": None if origin is None else list(origin),
             "rate_hz": rate_hz,
+            "person_speed_m_s": runtime.config.safety.person_speed_m_s,
+            "actuator_lag_s": runtime.config.actuator_lag_s,
             "sound": speaker.backend,
             "node": rospy.get_name(),
             "python": sys.version.split()[0],

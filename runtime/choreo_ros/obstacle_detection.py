@@ -10,7 +10,8 @@ It must not run next to a `formation_member` of the same robot: both publish tho
 
 Parameters: `~robot` (name prefix); the robot's size from `~length` and `~width`, defaulting
 to the thesis's `length` and `width` parameters in the robot's namespace (set by
-formation.launch from the robot model); `~a_max` (braking, m/s², 1.0) and `~v_max` (m/s, 1.0).
+formation.launch from the robot model); `~a_max` (braking, m/s², 1.0), `~v_max` (m/s, 1.0) and
+`~person_speed` (m/s, 1.2: how far sideways the lanes reach for people walking in).
 """
 
 from __future__ import annotations
@@ -19,12 +20,12 @@ from typing import Any, List, Optional
 
 import rospy
 from choreo_runtime.geometry import RuntimeInputError
-from choreo_runtime.safety import SafetyMonitor
+from choreo_runtime.safety import SafetyConfig, SafetyMonitor
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Bool
 
 from . import names as topics
-from .formation_member import CLOUD_BUFFER_BYTES
+from .formation_member import CLOUD_BUFFER_BYTES, float_param
 from .pointcloud import PointCloudError, cloud_to_xyz, xyz_to_cloud
 
 
@@ -38,6 +39,7 @@ def main(argv: Optional[List[str]] = None) -> None:
         length,
         width,
         float(rospy.get_param("~a_max", 1.0)),
+        SafetyConfig(person_speed_m_s=float_param("person_speed", SafetyConfig.person_speed_m_s)),
         v_max_m_s=float(rospy.get_param("~v_max", 1.0)),
     )
     pub_front = rospy.Publisher(names.stop_front, Bool, queue_size=1, latch=True)

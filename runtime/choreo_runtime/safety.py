@@ -547,12 +547,13 @@ class SafetyMonitor:
     ) -> NDArray[Any]:
         """Which of `points_xy` (base_link at the stamp) may be walking: their place was seen
         free in the cloud `motion_window_s` earlier — the ray towards it went farther — and no
-        point of that cloud lay near them (see `walked_in`). All of them without a pose or an
-        earlier cloud. Remembers these points."""
+        point of that cloud lay near them (see `walked_in`). None of them without a pose or an
+        earlier cloud: there is no evidence of motion (the robot stands then — it waits for
+        its first clouds and poses before the start). Remembers these points."""
         cfg = self.config
         if pose_at_stamp is None:
             self._seen = []
-            return np.ones(len(points_xy), dtype=bool)
+            return np.zeros(len(points_xy), dtype=bool)
         earlier = None
         for entry in self._seen:
             if entry[0] <= stamp_s - cfg.motion_window_s + 1e-6:
@@ -561,7 +562,7 @@ class SafetyMonitor:
         self._seen = [e for e in self._seen if keep_from <= e[0] < stamp_s]
         self._seen.append((stamp_s, pose_at_stamp, points_xy))
         if earlier is None:
-            return np.ones(len(points_xy), dtype=bool)
+            return np.zeros(len(points_xy), dtype=bool)
         _, earlier_pose, earlier_xy = earlier
         there = transform_points(relative(earlier_pose, pose_at_stamp), points_xy)
         return walked_in(there, earlier_xy, cfg.motion_tolerance_m, cfg.crop_half_size_m)

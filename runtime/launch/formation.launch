@@ -21,6 +21,10 @@
   <arg name="rate_hz" default="20" doc="control rate, at least 10"/>
   <arg name="run_log" default="" doc="run log path; empty: $ROS_HOME/choreo/ROLE-DATE.jsonl"/>
   <arg name="sound" default="auto" doc="auto, sound_play, espeak-ng or log"/>
+  <arg name="person_speed" default="1.2"
+       doc="walking speed (m/s) assumed for people: how far sideways the stop lanes reach for them; 0: fixed lanes"/>
+  <arg name="actuator_lag" default="0"
+       doc="time constant (s) of the drive's first-order lag, if known: the tracking controller predicts over it"/>
   <arg name="check" default=""
        doc="empty: run the formation; network: only the network test; obstacles: only the LIDAR check"/>
   <arg name="output" default="screen"/>
@@ -42,6 +46,8 @@
       <param name="rate_hz" value="$(arg rate_hz)"/>
       <param name="run_log" value="$(arg run_log)"/>
       <param name="sound" value="$(arg sound)"/>
+      <param name="person_speed" value="$(arg person_speed)"/>
+      <param name="actuator_lag" value="$(arg actuator_lag)"/>
     </node>
 
     <node if="$(eval arg('check') == 'network')" pkg="choreo_runtime" type="network_test"
@@ -54,6 +60,7 @@
     <node if="$(eval arg('check') == 'obstacles')" pkg="choreo_runtime" type="obstacle_detection"
           name="obstacle_detection" output="$(arg output)">
       <param name="robot" value="$(arg robot)"/>
+      <param name="person_speed" value="$(arg person_speed)"/>
     </node>
   </group>
 </launch>

@@ -42,6 +42,7 @@ def run_scenario(
     plan_r2: Path | None = None,
     wall_timeout_s: float = 60.0,
     plan_origin: str = "",
+    launch_args: dict[str, str] | None = None,
 ) -> tuple[dict, Launch]:
     """Launch the two robots and the bridge, run the probe's scenario; its record."""
     logs = tmp_path / "runlogs"
@@ -57,6 +58,7 @@ def run_scenario(
             "speed": str(SPEED),
             "world": str(WORLD),
             "plan_origin": plan_origin,
+            **(launch_args or {}),
         },
         tmp_path / "roslaunch.log",
     )
@@ -132,9 +134,15 @@ def final_slot_errors(record: dict, plan) -> dict[str, float]:
 
 
 def test_listing_7_1_runs_to_its_end_in_step_at_10_hz(ros_master, tmp_path, plan_7_1):
-    record, launch = run_scenario(ros_master, tmp_path, "formation", plan_7_1)
+    # The runtimes are told the world's 0.2 s drive lag, and a person speed other than the
+    # default: both launch arguments reach the runtime's configuration (the log header says
+    # what the runtime was configured with).
+    tuning = {"actuator_lag": "0.2", "person_speed": "1.0"}
+    record, launch = run_scenario(ros_master, tmp_path, "formation", plan_7_1, launch_args=tuning)
     plan = load_plan(str(plan_7_1))
     logs = {role: run_log(tmp_path, role) for role in ROBOTS}
+    for log in logs.values():
+        assert log.header["actuator_lag_s"] == 0.2 and log.header["person_speed_m_s"] == 1.0
 
     # Both finish within 0.10 m of their final slots (true poses, from the bridge).
     errors = final_slot_errors(record, plan)

@@ -7,6 +7,8 @@
   <arg name="speed" default="2"/>
   <arg name="world" default=""/>
   <arg name="plan_origin" default=""/>
+  <arg name="person_speed" default="1.2"/>
+  <arg name="actuator_lag" default="0"/>
   <arg name="output" default="log"/>
 
   <include file="$(find choreo_runtime)/launch/sim_bridge.launch">
@@ -23,6 +25,8 @@
     <arg name="plan" value="$(arg plan_r1)"/>
     <arg name="plan_origin" value="$(arg plan_origin)"/>
     <arg name="run_log" value="$(arg log_dir)/R1.jsonl"/>
+    <arg name="person_speed" value="$(arg person_speed)"/>
+    <arg name="actuator_lag" value="$(arg actuator_lag)"/>
     <arg name="sound" value="log"/>
     <arg name="output" value="$(arg output)"/>
   </include>
@@ -34,6 +38,8 @@
     <arg name="plan" value="$(arg plan_r2)"/>
     <arg name="plan_origin" value="$(arg plan_origin)"/>
     <arg name="run_log" value="$(arg log_dir)/R2.jsonl"/>
+    <arg name="person_speed" value="$(arg person_speed)"/>
+    <arg name="actuator_lag" value="$(arg actuator_lag)"/>
     <arg name="sound" value="log"/>
     <arg name="output" value="$(arg output)"/>
   </include>

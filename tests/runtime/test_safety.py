@@ -108,25 +108,32 @@ def test_points_beside_the_lane_or_beyond_the_stop_distance_do_not_stop():
     assert not state.stop_front and not state.stop_rear
 
 
+def after_an_empty_view(m: SafetyMonitor, stamp_s: float) -> SafetyMonitor:
+    """`m` after a cloud without points at `stamp_s`: whatever appears 0.3 s later walked in."""
+    m.process_cloud(stamp_s, stamp_s, cloud(), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    return m
+
+
 def test_the_lanes_widen_by_a_persons_walk_until_the_robot_stands():
-    # A point nobody saw before, 0.5 m beyond the side and 0.2 m ahead of the bumper. The
-    # lane reaches 0.15 m + 1.2 m/s × (cloud age + 0.2 s reaction + speed / 1 m/s² braking):
-    # 0.39 m for a fresh cloud at rest, 0.75 m for one 0.3 s old, 1.23 m for a fresh one at
-    # 0.7 m/s.
+    # A point where the cloud 0.3 s older saw nothing, 0.5 m beyond the side and 0.2 m ahead
+    # of the bumper. The lane reaches 0.15 m + 1.2 m/s × (cloud age + 0.2 s reaction +
+    # speed / 1 m/s² braking): 0.39 m for a fresh cloud at rest, 0.75 m for one 0.3 s old,
+    # 1.23 m for a fresh one at 0.7 m/s.
     beside = cloud((HALF + 0.2, WIDTH / 2 + 0.5, 0.5))
     origin = (0.0, 0.0, 0.0)
-    m = monitor()
+    m = after_an_empty_view(monitor(), -0.3)
     assert m.config.person_speed_m_s == 1.2  # the default
     m.process_cloud(0.0, 0.0, beside, origin, origin)
     fresh = m.assess(origin, 0.0, t_s=0.0)
     assert not fresh.stop_front and fresh.side_margin_m == pytest.approx(0.39)
     old = m.assess(origin, 0.0, t_s=0.3)
     assert old.stop_front and old.side_margin_m == pytest.approx(0.75)
-    moving = monitor()
+    moving = after_an_empty_view(monitor(), -0.3)
     moving.process_cloud(0.0, 0.0, beside, origin, origin)
     fast = moving.assess(origin, 0.7, t_s=0.0)
     assert fast.stop_front and fast.side_margin_m == pytest.approx(1.23)
-    assert monitor().process_cloud(0.4, 0.1, beside, origin, origin).stop_front  # age 0.3
+    late = after_an_empty_view(monitor(), -0.2)
+    assert late.process_cloud(0.4, 0.1, beside, origin, origin).stop_front  # age 0.3
     fixed = monitor(person_speed_m_s=0.0)
     fixed.process_cloud(0.3, 0.0, beside, origin, origin)
     assert not fixed.assess(origin, 0.7, t_s=0.3).stop_front
@@ -134,15 +141,16 @@ def test_the_lanes_widen_by_a_persons_walk_until_the_robot_stands():
 
 
 def test_what_stood_still_gets_the_fixed_lanes_and_what_walked_in_the_wide_ones():
-    # A post 0.5 m beyond the side, in every cloud: after the first 0.3 s it is known to
-    # stand, and the robot passes it at speed. A person who was not there 0.3 s ago, at the
-    # same place, stops it.
+    # A post 0.5 m beyond the side, in every cloud: it stands, and the robot passes it at
+    # speed (the first clouds, with no older one to compare with, show no motion either).
+    # A person who was not there 0.3 s ago, at the same place on the other side, stops it.
     origin = (0.0, 0.0, 0.0)
     post = (HALF + 0.2, WIDTH / 2 + 0.5, 0.5)
     m = monitor()
     for k in range(4):
         m.process_cloud(0.1 * k, 0.1 * k, cloud(post), origin, origin)
-        m.assess(origin, 0.0, t_s=0.1 * k)  # at rest: the first clouds' lanes reach 0.39 m
+        assert m.cloud is not None and not m.cloud.walking.any()
+        assert not m.assess(origin, 0.7, t_s=0.1 * k).stop_front
     m.process_cloud(0.4, 0.4, cloud(post), origin, origin)
     assert m.cloud is not None and not m.cloud.walking.any()
     assert not m.assess(origin, 0.7, t_s=0.4).stop_front
