@@ -348,6 +348,35 @@ _CELL_KEY = 1 << 32
 _NEAR_CELLS = tuple(dx * _CELL_KEY + dy for dx in range(-2, 3) for dy in range(-2, 3))
 
 
+def occupied_cells(
+    points_xy: NDArray[Any], half_size_m: float, cell_m: float
+) -> Tuple[NDArray[Any], NDArray[Any]]:
+    """(centres (K, 2) of the cells of side `cell_m` of the square grid over ±`half_size_m`
+    that hold points, the index into them of each point's cell). No sort: a dense grid (80 ×
+    80 cells for the 4 × 4 m crop at 5 cm) is marked and read back."""
+    n = max(math.ceil(2.0 * half_size_m / cell_m), 1)
+    ij = np.floor((np.asarray(points_xy, dtype=np.float64) + half_size_m) / cell_m)
+    np.clip(ij, 0, n - 1, out=ij)
+    flat = ij[:, 0].astype(np.int64) * n + ij[:, 1].astype(np.int64)
+    marked = np.zeros(n * n, dtype=bool)
+    marked[flat] = True
+    cells = np.flatnonzero(marked)
+    lookup = np.zeros(n * n, dtype=np.int64)
+    lookup[cells] = np.arange(len(cells))
+    centres = np.empty((len(cells), 2))
+    centres[:, 0] = (cells // n + 0.5) * cell_m - half_size_m
+    centres[:, 1] = (cells % n + 0.5) * cell_m - half_size_m
+    index: NDArray[Any] = lookup[flat]
+    return centres, index
+
+
+def grid_cells(points_xy: NDArray[Any], cell_m: float) -> NDArray[Any]:
+    """The key (int64) of the square grid cell of side `cell_m` each point lies in."""
+    ij = np.floor(np.asarray(points_xy, dtype=np.float64) / cell_m).astype(np.int64)
+    keys: NDArray[Any] = ij[:, 0] * _CELL_KEY + ij[:, 1]
+    return keys
+
+
 def unseen_points(
     points_xy: NDArray[Any], earlier_xy: NDArray[Any], tolerance_m: float
 ) -> NDArray[Any]:
@@ -361,13 +390,8 @@ def unseen_points(
     if len(points_xy) == 0:
         return np.zeros(0, dtype=bool)
     cell = 0.5 * tolerance_m
-
-    def keys(xy: NDArray[Any]) -> NDArray[Any]:
-        ij = np.floor(np.asarray(xy, dtype=np.float64) / cell).astype(np.int64)
-        return ij[:, 0] * _CELL_KEY + ij[:, 1]
-
-    earlier = np.unique(keys(earlier_xy))
-    near = (keys(points_xy)[:, None] + np.array(_NEAR_CELLS, dtype=np.int64)).ravel()
+    earlier = np.unique(grid_cells(earlier_xy, cell))
+    near = (grid_cells(points_xy, cell)[:, None] + np.array(_NEAR_CELLS, dtype=np.int64)).ravel()
     at = np.searchsorted(earlier, near)
     at[at == len(earlier)] = 0
     hit = (earlier[at] == near).reshape(len(points_xy), len(_NEAR_CELLS))
@@ -378,6 +402,10 @@ def unseen_points(
 BEARING_BINS = 180
 """Bearing sectors (2° each) of the free-space test in `walked_in`: at least one ray of any
 LIDAR with 180 rays or more per turn falls into each."""
+SECTOR_REACH = 2
+"""... and a place counts as seen free only if the sectors this many on either side of its
+own were (10° in all): a ray that slipped past the edge of something standing, a moving
+robot then sees that edge a little farther out, is no evidence that the place was free."""
 
 
 def walked_in(
@@ -388,12 +416,12 @@ def walked_in(
 
     A point moved in when (1) its place was inside the earlier crop square (farther than
     2.2 × `tolerance_m` from its edge: otherwise nothing is known), (2) the earlier scan saw
-    it free: the nearest earlier point in its 2° bearing sector lies more than `tolerance_m`
-    beyond it (or there is none: those rays left the square), and (3) no earlier point lies
-    within `tolerance_m` of it (`unseen_points`). Walls, boxes and people standing were there
-    before; so were the surfaces of them that a moving robot only now sees — the earlier
-    rays ended on them, or before them — while a person who walked in stands where the
-    earlier rays passed through."""
+    it free: the nearest earlier point in its 2° bearing sector and the `SECTOR_REACH` on
+    either side lies more than `tolerance_m` beyond it (or there is none: those rays left the
+    square), and (3) no earlier point lies within `tolerance_m` of it (`unseen_points`).
+    Walls, boxes and people standing were there before; so were the surfaces of them that a
+    moving robot only now sees — the earlier rays ended on them, or before them — while a
+    person who walked in stands where the earlier rays passed through."""
     inner = crop_half_size_m - 2.2 * tolerance_m
     walked: NDArray[Any] = np.abs(points_xy).max(axis=1) <= inner
     if not walked.any():
@@ -410,6 +438,8 @@ def walked_in(
     if len(earlier_xy):
         k, r = sectors(earlier_xy)
         np.minimum.at(nearest, k, r)
+        reach = range(-SECTOR_REACH, SECTOR_REACH + 1)
+        nearest = np.min([np.roll(nearest, j) for j in reach], axis=0)
     k, r = sectors(points_xy)
     walked &= nearest[k] > r + tolerance_m
     if walked.any():
@@ -514,6 +544,7 @@ class SafetyMonitor:
         points = cropped
         n_others = len(cropped)
         n_masked = 0
+        is_other: Optional[NDArray[Any]] = None  # None: every cropped point
         if pose_at_stamp is None:
             pose_now = None
         else:
@@ -522,7 +553,8 @@ class SafetyMonitor:
             )
             if inside is not None:
                 anyone = inside.any(axis=0)
-                others = np.compress(~anyone, cropped, axis=0)
+                is_other = ~anyone
+                others = np.compress(is_other, cropped, axis=0)
                 n_others = len(others)
                 ignored_rows = [r for r, k in enumerate(index) if teammates[k].on_plan]
                 if ignored_rows:
@@ -533,8 +565,10 @@ class SafetyMonitor:
                 points = np.concatenate([others, np.compress(anyone, cropped, axis=0)])
         walking = None
         if cfg.person_speed_m_s > 0.0:
+            # Every cropped point, teammates' too, tells where the rays ended.
+            moved = self._walked_in(stamp_s, pose_at_stamp, cropped)
             walking = np.zeros(len(points), dtype=bool)
-            walking[:n_others] = self._unseen(stamp_s, pose_at_stamp, points[:n_others])
+            walking[:n_others] = moved if is_other is None else moved[is_other]
         self.cloud = ObstacleCloud(
             stamp_s, arrival_s, pose_at_stamp, points, n_input, n_masked, walking
         )
@@ -542,18 +576,27 @@ class SafetyMonitor:
         state = self._decide(points_now, walking, self._speed_m_s, arrival_s - stamp_s)
         return ObstacleReport(stamp_s, arrival_s, state, points_now, n_input, n_masked)
 
-    def _unseen(
+    def _walked_in(
         self, stamp_s: float, pose_at_stamp: Optional[Pose], points_xy: NDArray[Any]
     ) -> NDArray[Any]:
         """Which of `points_xy` (base_link at the stamp) may be walking: their place was seen
         free in the cloud `motion_window_s` earlier — the ray towards it went farther — and no
         point of that cloud lay near them (see `walked_in`). None of them without a pose or an
         earlier cloud: there is no evidence of motion (the robot stands then — it waits for
-        its first clouds and poses before the start). Remembers these points."""
+        its first clouds and poses before the start). Remembers these points.
+
+        A LIDAR's column of beams hits a wall many times at one x, y: the test runs on the
+        occupied cells of a grid over the crop square (`occupied_cells`), once for all the
+        points in a cell (the benchmark's 131,072-point Ouster cloud keeps 36,481 points in
+        the crop, in 159 cells), and the clouds are remembered as their occupied cells."""
         cfg = self.config
         if pose_at_stamp is None:
             self._seen = []
             return np.zeros(len(points_xy), dtype=bool)
+        centres, group = occupied_cells(
+            points_xy, cfg.crop_half_size_m, 0.5 * cfg.motion_tolerance_m
+        )
+        points_xy = centres
         earlier = None
         for entry in self._seen:
             if entry[0] <= stamp_s - cfg.motion_window_s + 1e-6:
@@ -562,10 +605,12 @@ class SafetyMonitor:
         self._seen = [e for e in self._seen if keep_from <= e[0] < stamp_s]
         self._seen.append((stamp_s, pose_at_stamp, points_xy))
         if earlier is None:
-            return np.zeros(len(points_xy), dtype=bool)
+            return np.zeros(len(group), dtype=bool)
         _, earlier_pose, earlier_xy = earlier
         there = transform_points(relative(earlier_pose, pose_at_stamp), points_xy)
-        return walked_in(there, earlier_xy, cfg.motion_tolerance_m, cfg.crop_half_size_m)
+        walked = walked_in(there, earlier_xy, cfg.motion_tolerance_m, cfg.crop_half_size_m)
+        out: NDArray[Any] = walked[group]
+        return out
 
     def points_at(self, pose_now: Optional[Pose]) -> NDArray[Any]:
         """The last cloud's obstacle points in base_link at `pose_now` (float32, (M, 2))."""
