@@ -108,7 +108,8 @@ class SafetyConfig:
     """Deceleration assumed for the braking distance; None: the model's a_max."""
     release_margin_m: float = 0.05
     teammate_margin_m: float = 0.10
-    """Growth of a teammate's planned footprint before its points are ignored (verifier margin)."""
+    """Growth of a teammate's footprint (where its broadcasts put it) before its points count
+    as the teammate's (the verifier's clearance margin); its staleness adds `grow_m`."""
     teammate_state_timeout_s: float = 0.5
     """A teammate whose last state broadcast is older than this is not masked."""
     force_radius_m: float = 1.5
