@@ -42,6 +42,7 @@ from .plan_eval import (
 )
 from .plan_types import (
     EVENT_KINDS,
+    OWN_TRACK_VERSION,
     PLAN_FORMAT,
     PLAN_VERSION,
     SAMPLE_FIELDS,
@@ -59,6 +60,7 @@ __all__ = [
     "FLOAT_DECIMALS",
     "JOIN_TOL_M",
     "MIN_MORPH_TRAVEL_M",
+    "OWN_TRACK_VERSION",
     "PLAN_FORMAT",
     "PLAN_VERSION",
     "SAMPLE_FIELDS",
@@ -85,6 +87,9 @@ START_HEADING_TOL_RAD = 1e-3
 """How far `start`'s heading may be from the slot's at t = 0."""
 MIN_MORPH_TRAVEL_M = 1e-6
 """A formation change needs the leader to drive; less than this counts as standing still."""
+MIN_TRACK_FACTOR = 1e-3
+"""Version 2: 1 − κ·d, the rate of a slot's own track per metre of path, stays above this
+wherever the slot goes (the slot stays inside every curve's centre)."""
 
 _TWO_PI = 2.0 * math.pi
 
@@ -179,7 +184,12 @@ class Plan:
         for i, seg in enumerate(self._assignments[role]):
             path = child_path(child_path("assignments", role), i)
             table = SegmentTable(
-                seg.t0_s, seg.t1_s, self._leaders[seg.leader], seg.offset_from, seg.offset_to
+                seg.t0_s,
+                seg.t1_s,
+                self._leaders[seg.leader],
+                seg.offset_from,
+                seg.offset_to,
+                own_track=self._version >= OWN_TRACK_VERSION,
             )
             if seg.morphs and not table.travel_m >= MIN_MORPH_TRAVEL_M:
                 raise PlanError(
@@ -190,11 +200,40 @@ class Plan:
                     ),
                     path,
                 )
+            if table.own_track:
+                self._check_track(table, role, path)
             if segments:
                 self._join(segments[-1], table, role, i, path)
             segments.append(table)
         turns = TurnTable([(turn.t0_s, turn.t1_s, turn.angle_rad) for turn in self._spins[role]])
         return _RoleTables(segments, turns)
+
+    @staticmethod
+    def _check_track(table: SegmentTable, role: str, path: str) -> None:
+        """An own-track slot must stay inside every curve between it and its leader:
+        1 − κd > 0 (version 2), so that its track runs forward and its station is unique."""
+        a = float(table.station_at(SCALAR, table.t0))
+        b = float(table.station_at(SCALAR, table.t1))
+        lo = min(a, b, table.s_start)
+        hi = max(a, b, table.s_start + table.travel_m)
+        k_lo, k_hi = table.leader.kappa_range(lo, hi)
+        d_lo = min(table.offset_from[1], table.offset_to[1])
+        d_hi = max(table.offset_from[1], table.offset_to[1])
+        worst = max(d * k for d in (d_lo, d_hi) for k in (k_lo, k_hi))
+        if 1.0 - worst <= MIN_TRACK_FACTOR:
+            raise PlanError(
+                "{}'s slot at {:.6g} m beside leader {!r} passes a curve of radius {:.6g} m "
+                "between t = {!r} s and t = {!r} s: a slot's own track needs every radius it "
+                "passes larger than its offset (1 − κ·d > 0)".format(
+                    role,
+                    d_hi if abs(d_hi) >= abs(d_lo) else d_lo,
+                    table.leader.leader_id,
+                    1.0 / max(abs(k_lo), abs(k_hi)),
+                    table.t0,
+                    table.t1,
+                ),
+                path,
+            )
 
     @staticmethod
     def _join(previous: SegmentTable, table: SegmentTable, role: str, i: int, path: str) -> None:
@@ -554,6 +593,9 @@ def _load(source: PlanSource, check_start: bool) -> Plan:
 def seal_plan(plan: Mapping[str, Any]) -> Dict[str, Any]:
     """A validated copy of `plan` with `format`, `version` and its `digest` set.
 
+    The version is `PLAN_VERSION` unless the content names another version this runtime reads
+    (version 1 keeps the Frenet slot rule, for plans written before version 2).
+
     This is what the compiler writes, as ``canonical_bytes(seal_plan(content))``. A robot
     whose `start` is left out gets it computed here (its slot pose at t = 0), so the compiler
     need not evaluate slots itself. Raises PlanError (naming the JSON path) if the content is
@@ -569,16 +611,18 @@ def seal_plan(plan: Mapping[str, Any]) -> Dict[str, Any]:
             ),
             "format",
         )
-    if document.get("version", PLAN_VERSION) != PLAN_VERSION:
+    version = document.get("version", PLAN_VERSION)
+    if isinstance(version, bool) or version not in SUPPORTED_VERSIONS:
         raise PlanError(
-            "seal_plan writes version {}, the content says {!r}".format(
-                PLAN_VERSION, document["version"]
+            "seal_plan writes version {} (or an older one it reads: {}), the content says "
+            "{!r}".format(
+                PLAN_VERSION, ", ".join(str(v) for v in SUPPORTED_VERSIONS), document["version"]
             ),
             "version",
         )
     document.pop("digest", None)
     document["format"] = PLAN_FORMAT
-    document["version"] = PLAN_VERSION
+    document["version"] = int(version)
     robots = document.get("robots")
     missing = (
         [role for role, spec in robots.items() if isinstance(spec, dict) and "start" not in spec]

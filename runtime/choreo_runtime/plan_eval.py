@@ -11,13 +11,20 @@ Notation (docs/plan-format.md has the full story): a leader's sample rows give i
 piecewise-cubic Hermite polynomials whose slopes are the sampled derivatives (v = ds/dt,
 cos/sin theta = dx/ds, dy/ds, kappa = dtheta/ds), so the interpolant passes through every
 sample and is exact for constant-acceleration speed profiles and clothoid paths.
+
+Slots (plan version 2, "own-track"): a slot at offset (Δs, d) sits at lateral d off the
+leader's path at the station σ that lies Δs behind the leader *along the slot's own track*,
+the offset curve at d, whose arc length is Φ_d(s) = s − d·θ(s) up to a constant:
+Φ_d(σ) = Φ_d(λ) − Δs. Robots of one column therefore keep their written gap in every turn.
+Version 1 used σ = λ − Δs (the Frenet rule), which squeezes a column on the inner side of a
+turn by (1 − κd).
 """
 
 from __future__ import annotations
 
 import math
 from bisect import bisect_right
-from typing import Any, List, Tuple
+from typing import Any, Callable, List, Tuple
 
 import numpy as np
 
@@ -65,6 +72,15 @@ class _ScalarOps:
         last = len(table.rows_list) - 1
         return table.rows_list[0 if i < 0 else (last if i > last else i)]
 
+    @staticmethod
+    def iterate(update: Callable[..., Any], state: Tuple[Any, ...], limit: int) -> Tuple[Any, ...]:
+        """Apply `update(*state) -> (state, done)` until done, at most `limit` times."""
+        for _ in range(limit):
+            state, done = update(*state)
+            if done:
+                break
+        return state
+
 
 class _ArrayOps:
     """Backend for many evaluations at once: numpy arrays of equal shape."""
@@ -84,6 +100,22 @@ class _ArrayOps:
         # Gathered column by column, so that rows(...)[j] is column j for both backends and
         # every column is contiguous for the arithmetic that follows.
         return np.take(table.columns, i, axis=1)
+
+    @staticmethod
+    def iterate(update: Callable[..., Any], state: Tuple[Any, ...], limit: int) -> Tuple[Any, ...]:
+        """`_ScalarOps.iterate` element by element: an element that is done stops changing,
+        so every element sees exactly the updates the scalar backend would give it."""
+        shape = np.broadcast(*state).shape
+        full = [np.array(np.broadcast_to(x, shape), dtype=float).ravel() for x in state]
+        active = np.arange(full[0].size)
+        for _ in range(limit):
+            if not active.size:
+                break
+            new, done = update(*(x[active] for x in full))
+            for j, values in enumerate(new):
+                full[j][active] = values
+            active = active[~done]
+        return tuple(x.reshape(shape) for x in full)
 
 
 SCALAR = _ScalarOps()
@@ -171,6 +203,8 @@ class LeaderTable:
             kth = np.array([kth[0], kth[0]])
             kkap = np.zeros(2)
         self.path = CubicTable(ks, [(kx, np.cos(kth)), (ky, np.sin(kth)), (kth, kkap)])
+        # A path whose heading never changes: every slot rule is σ = λ − Δs on it.
+        self.straight = bool(np.all(self.path.rows[:, 10:13] == 0.0))
 
     def s_at(self, ops: Any, t: Any) -> Tuple[Any, Any]:
         """Arc length s (m) and its rate ds/dt (m/s) at time t; held before and after."""
@@ -201,6 +235,37 @@ class LeaderTable:
         inside = beyond == 0.0
         return x, y, theta, ops.where(inside, kappa, 0.0), ops.where(inside, dkappa, 0.0)
 
+    def kappa_range(self, s0: float, s1: float) -> Tuple[float, float]:
+        """(min, max) of the path's curvature over arc lengths [s0, s1] (0 beyond the ends)."""
+        table = self.path
+        out = []
+        if s0 < table.first or s1 > table.last:
+            out.append(0.0)
+        lo, hi = max(s0, table.first), min(s1, table.last)
+        if lo <= hi:
+            first = max(bisect_right(table.knots_list, lo) - 1, 0)
+            last = min(bisect_right(table.knots_list, hi) - 1, len(table.rows_list) - 1)
+            for k in range(first, last + 1):
+                row = table.rows_list[k]
+                a = max(lo, row[0]) - row[0]
+                b = min(hi, table.knots_list[k + 1]) - row[0]
+                c1, c2, c3 = row[10], row[11], row[12]
+                points = [a, b]
+                if c3 != 0.0 and a < -c2 / (3.0 * c3) < b:
+                    points.append(-c2 / (3.0 * c3))
+                out.extend(c1 + h * (2.0 * c2 + 3.0 * h * c3) for h in points)
+        return min(out), max(out)
+
+    def heading_at(self, ops: Any, s: Any) -> Tuple[Any, Any]:
+        """(theta, kappa) of `path_at`, without the position."""
+        table = self.path
+        sc = ops.clip(s, table.first, table.last)
+        r = ops.rows(table, sc)
+        h = sc - r[0]
+        theta = r[9] + h * (r[10] + h * (r[11] + h * r[12]))
+        kappa = r[10] + h * (2.0 * r[11] + 3.0 * h * r[12])
+        return theta, ops.where(s == sc, kappa, 0.0)
+
     def pose_at(self, ops: Any, t: Any) -> Tuple[Any, Any, Any]:
         """The leader's (x, y, theta) at time t."""
         s, _ = self.s_at(ops, t)
@@ -208,8 +273,120 @@ class LeaderTable:
         return x, y, theta
 
 
+TRACK_TOL_M = 1e-10
+"""The station solve stops after a Newton step shorter than this (both backends alike)."""
+TRACK_MAX_STEPS = 100
+"""At most this many steps (safeguarded Newton converges in a handful wherever 1 − κd > 0)."""
+_TRACK_MIN_SLOPE = 1e-3
+"""dΦ/dσ = 1 − κd is at least this in the Newton step, so that every step heads for the root."""
+_TRACK_FAR_M = 1e12
+"""The initial bracket of the station: everywhere."""
+
+
+def track_station(
+    ops: Any,
+    heading_at: Callable[[Any], Tuple[Any, Any]],
+    lam: Any,
+    theta_lam: Any,
+    ds: Any,
+    d: Any,
+) -> Any:
+    """The station σ of an own-track slot: Φ_d(σ) = Φ_d(λ) − Δs with Φ_d(s) = s − d·θ(s).
+
+    `heading_at(s)` gives the path's (theta, kappa) at s (theta unwrapped and constant beyond
+    the ends, kappa 0 there); `theta_lam` is theta at λ. Φ_d increases wherever 1 − κd > 0,
+    so the root is unique there; Newton from σ = λ − Δs, kept inside the bracket that the signs
+    seen so far give (a step that would leave it bisects instead), stops after the first step
+    shorter than `TRACK_TOL_M`. On a straight σ = λ − Δs after one step. The same function
+    inverts Φ_d: with Δs negated it gives the λ at which a slot reaches a given station.
+    """
+    target = lam - d * theta_lam - ds
+
+    def update(sigma: Any, lo: Any, hi: Any, target: Any, d: Any) -> Tuple[Tuple[Any, ...], Any]:
+        theta, kappa = heading_at(sigma)
+        f = sigma - d * theta - target
+        hi = ops.where(f > 0.0, sigma, hi)
+        lo = ops.where(f < 0.0, sigma, lo)
+        slope = 1.0 - d * kappa
+        step = f / ops.where(slope > _TRACK_MIN_SLOPE, slope, _TRACK_MIN_SLOPE)
+        new = sigma - step
+        new = ops.where((new <= lo) | (new >= hi), lo + 0.5 * (hi - lo), new)
+        new = ops.where(f == 0.0, sigma, new)
+        return (new, lo, hi, target, d), ops.fabs(new - sigma) <= TRACK_TOL_M
+
+    sigma0 = lam - ds
+    state = (sigma0, sigma0 - _TRACK_FAR_M, sigma0 + _TRACK_FAR_M, target, d)
+    return ops.iterate(update, state, TRACK_MAX_STEPS)[0]
+
+
+def morph_offsets(
+    ops: Any,
+    lam: Any,
+    lam0: float,
+    travel: float,
+    offset_from: Tuple[float, float],
+    offset_to: Tuple[float, float],
+) -> Tuple[Any, Any, Any, Any, Any, Any]:
+    """(Δs, d) of a morph at leader arc lengths λ and their first and second derivatives
+    with respect to λ: (ds, ds1, ds2, d, d1, d2). The morph runs over [lam0, lam0 + travel]."""
+    ds0, d0 = offset_from
+    dds, dd = offset_to[0] - ds0, offset_to[1] - d0
+    u = ops.clip((lam - lam0) / travel, 0.0, 1.0)
+    sigma, dsigma, ddsigma = smooth_profile(u)
+    # Derivatives with respect to the leader's arc length, not time: the morph is a shape
+    # along the path, so it pauses when the leader pauses.
+    return (
+        ds0 + dds * sigma,
+        dds * dsigma / travel,
+        dds * ddsigma / (travel * travel),
+        d0 + dd * sigma,
+        dd * dsigma / travel,
+        dd * ddsigma / (travel * travel),
+    )
+
+
+def slot_on_path(
+    ops: Any,
+    path_at: Callable[[Any], Tuple[Any, Any, Any, Any, Any]],
+    heading_at: Callable[[Any], Tuple[Any, Any]],
+    lam: Any,
+    offsets: Tuple[Any, Any, Any, Any, Any, Any],
+    own_track: bool,
+) -> Tuple[Any, Any, Any, Any, Any]:
+    """A slot's (x, y, theta, speed per unit λ, dtheta/dλ) at leader arc lengths λ.
+
+    `path_at(s)` gives the path's (x, y, theta, kappa, dkappa/ds), `heading_at(s)` its
+    (theta, kappa); `offsets` are (ds, ds1, ds2, d, d1, d2) as `morph_offsets` gives them (the
+    derivatives 0 for a constant offset). `own_track` places the slot by `track_station`
+    (plan version 2), otherwise at σ = λ − Δs (version 1).
+    """
+    ds, ds1, ds2, d, d1, d2 = offsets
+    if not own_track:
+        px, py, theta_s, kappa_s, dkappa_s = path_at(lam - ds)
+        g1 = 1.0 - ds1
+        g2 = -ds2
+    else:
+        _, _, theta_l, kappa_l, dkappa_l = path_at(lam)
+        sigma = track_station(ops, heading_at, lam, theta_l, ds, d)
+        px, py, theta_s, kappa_s, dkappa_s = path_at(sigma)
+        # Implicit differentiation of G(σ, λ) = Φ_d(σ) − Φ_d(λ) + Δs = 0 with d, Δs of λ:
+        # dσ/dλ = num / den, num = 1 − dκ(λ) − Δs' + d'·(θ(σ) − θ(λ)), den = 1 − dκ(σ).
+        turned = theta_s - theta_l
+        den = 1.0 - d * kappa_s
+        num = 1.0 - d * kappa_l - ds1 + d1 * turned
+        g1 = num / den
+        dnum = -d1 * kappa_l - d * dkappa_l - ds2 + d2 * turned + d1 * (kappa_s * g1 - kappa_l)
+        dden = -d1 * kappa_s - d * dkappa_s * g1
+        g2 = (dnum - g1 * dden) / den
+    return frenet_slot(ops, px, py, theta_s, kappa_s, dkappa_s, d, g1, g2, d1, d2)
+
+
 class SegmentTable:
-    """One assignment segment ready to evaluate: its leader and its offset morph."""
+    """One assignment segment ready to evaluate: its leader and its offset morph.
+
+    `own_track` chooses the slot rule: True for plan version 2 (`track_station`), False for
+    version 1 (σ = λ − Δs).
+    """
 
     def __init__(
         self,
@@ -218,19 +395,35 @@ class SegmentTable:
         leader: LeaderTable,
         offset_from: Tuple[float, float],
         offset_to: Tuple[float, float],
+        own_track: bool = True,
     ) -> None:
         self.t0 = t0
         self.t1 = t1
         self.leader = leader
+        self.offset_from = offset_from
+        self.offset_to = offset_to
         self.ds_from, self.d_from = offset_from
         self.dds = offset_to[0] - offset_from[0]
         self.dd = offset_to[1] - offset_from[1]
         self.morphs = offset_from != offset_to
+        # On a straight path, or for a slot on the path itself, both rules agree exactly:
+        # σ = λ − Δs without a solve.
+        self.own_track = bool(
+            own_track and not leader.straight and (self.morphs or self.d_from != 0.0)
+        )
         self.s_start = float(leader.s_at(SCALAR, t0)[0])
         self.travel_m = float(leader.s_at(SCALAR, t1)[0]) - self.s_start
         # A whole multiple of 2π chosen when the plan is built so that the heading stays
         # continuous when the role changes leaders.
         self.theta_shift = 0.0
+
+    def offsets_at(self, ops: Any, s_lead: Any) -> Tuple[Any, Any, Any, Any, Any, Any]:
+        """(ds, ds1, ds2, d, d1, d2) at leader arc lengths `s_lead` (see `morph_offsets`)."""
+        if self.morphs:
+            return morph_offsets(
+                ops, s_lead, self.s_start, self.travel_m, self.offset_from, self.offset_to
+            )
+        return self.ds_from, 0.0, 0.0, self.d_from, 0.0, 0.0
 
     def state_at(self, ops: Any, t: Any, moving: Any) -> Tuple[Any, Any, Any, Any, Any]:
         """(x, y, theta, v, omega) of the slot at times t within [t0, t1].
@@ -241,25 +434,31 @@ class SegmentTable:
         leader = self.leader
         s_lead, sdot = leader.s_at(ops, t)
         sdot = sdot * moving
-        if self.morphs:
-            travel = self.travel_m
-            u = ops.clip((s_lead - self.s_start) / travel, 0.0, 1.0)
-            sigma, dsigma, ddsigma = smooth_profile(u)
-            ds = self.ds_from + self.dds * sigma
-            d = self.d_from + self.dd * sigma
-            # Derivatives with respect to the leader's arc length, not time: the morph is a
-            # shape along the path, so it pauses when the leader pauses.
-            g1 = 1.0 - self.dds * dsigma / travel
-            g2 = -self.dds * ddsigma / (travel * travel)
-            d1 = self.dd * dsigma / travel
-            d2 = self.dd * ddsigma / (travel * travel)
-        else:
-            ds, d, g1, g2, d1, d2 = self.ds_from, self.d_from, 1.0, 0.0, 0.0, 0.0
-        px, py, theta_path, kappa, dkappa = leader.path_at(ops, s_lead - ds)
-        x, y, theta, v_per_s, w_per_s = frenet_slot(
-            ops, px, py, theta_path, kappa, dkappa, d, g1, g2, d1, d2
+        x, y, theta, v_per_s, w_per_s = slot_on_path(
+            ops,
+            lambda s: leader.path_at(ops, s),
+            lambda s: leader.heading_at(ops, s),
+            s_lead,
+            self.offsets_at(ops, s_lead),
+            self.own_track,
         )
         return x, y, theta + self.theta_shift, sdot * v_per_s, sdot * w_per_s
+
+    def station_at(self, ops: Any, t: Any) -> Any:
+        """The slot's station σ on its leader's path at times t within [t0, t1]."""
+        leader = self.leader
+        s_lead, _ = leader.s_at(ops, t)
+        ds, _, _, d, _, _ = self.offsets_at(ops, s_lead)
+        if not self.own_track:
+            return s_lead - ds
+        return track_station(
+            ops,
+            lambda s: leader.heading_at(ops, s),
+            s_lead,
+            leader.heading_at(ops, s_lead)[0],
+            ds,
+            d,
+        )
 
 
 def frenet_slot(

@@ -13,17 +13,21 @@ from typing import Optional, Tuple
 PLAN_FORMAT = "choreo-plan"
 """The value of the plan's `format` key."""
 
-PLAN_VERSION = 1
-"""The plan version this choreo_runtime writes."""
+PLAN_VERSION = 2
+"""The plan version this choreo_runtime writes (unless the content asks for another it reads)."""
 
-SUPPORTED_VERSIONS = (1,)
-"""Plan versions this choreo_runtime reads."""
+SUPPORTED_VERSIONS = (1, 2)
+"""Plan versions this choreo_runtime reads: 1 places slots by the Frenet rule σ = λ − Δs, 2 by
+the own-track rule (docs/plan-format.md); everything else is the same in both."""
+
+OWN_TRACK_VERSION = 2
+"""The first plan version whose slots keep their gap along their own track."""
 
 SAMPLE_FIELDS = ("t", "x", "y", "theta", "v", "omega", "s", "kappa")
-"""The columns of one leader sample, in order (version 1)."""
+"""The columns of one leader sample, in order (versions 1 and 2)."""
 
 EVENT_KINDS = ("circle", "formation", "move", "newVL", "say", "speed", "spin", "wait")
-"""The instruction kinds an event may name (version 1)."""
+"""The instruction kinds an event may name (versions 1 and 2)."""
 
 
 class PlanError(ValueError):

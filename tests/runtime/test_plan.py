@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from choreo_runtime import (
     PLAN_VERSION,
+    SUPPORTED_VERSIONS,
     Event,
     Plan,
     PlanError,
@@ -35,6 +36,7 @@ from hypothesis import strategies as st
 
 from tests.runtime.plan_fixtures import (
     SIM2D,
+    ExactPath,
     arc,
     chained,
     constant_speed,
@@ -54,6 +56,12 @@ RUNTIME_DIR = Path(__file__).resolve().parents[2] / "runtime" / "choreo_runtime"
 def build(content: dict) -> Plan:
     """Seal hand-made content and load it back, as the compiler and a robot would."""
     return load_plan(json.loads(canonical_bytes(seal_plan(content))))
+
+
+def frenet(content: dict) -> dict:
+    """The content as a version-1 plan: slots by the Frenet rule σ = λ − Δs."""
+    content["version"] = 1
+    return content
 
 
 def wrapped(angle: np.ndarray) -> np.ndarray:
@@ -87,8 +95,11 @@ def test_on_a_straight_the_slot_is_the_rigid_offset():
 @pytest.mark.parametrize("radius", [2.0, -2.5])
 @pytest.mark.parametrize("d", [0.5, -0.5])
 def test_on_an_arc_a_lateral_slot_drives_the_concentric_circle(radius, d):
+    # version 1: the slot sits at σ = λ − Δs, so it enters the arc Δs behind the leader
     v, ds = 0.5, 0.5
-    plan = build(single_leader_content(arc(radius), constant_speed(v), 20.0, {"R1": (ds, d)}))
+    plan = build(
+        frenet(single_leader_content(arc(radius), constant_speed(v), 20.0, {"R1": (ds, d)}))
+    )
     kappa = 1.0 / radius
     for t in np.linspace(ds / v, 20.0, 50):
         x, y, theta = plan.slot_pose("R1", t)
@@ -100,7 +111,7 @@ def test_on_an_arc_a_lateral_slot_drives_the_concentric_circle(radius, d):
 def test_a_row_behind_reproduces_the_pose_ahead_of_it_later():
     v = 0.5
     offsets = {"F": (0.5, 0.4), "B": (1.7, 0.4), "C": (1.0, 0.0)}
-    plan = build(single_leader_content(corner(), constant_speed(v), 20.0, offsets))
+    plan = build(frenet(single_leader_content(corner(), constant_speed(v), 20.0, offsets)))
     lag_s = (1.7 - 0.5) / v
     for t in np.linspace(lag_s, 20.0, 60):
         assert plan.slot_pose("B", t) == pytest.approx(plan.slot_pose("F", t - lag_s), abs=1e-9)
@@ -113,7 +124,7 @@ def test_a_row_behind_reproduces_the_pose_ahead_of_it_later():
 def test_in_a_clothoid_corner_the_slot_is_the_exact_frenet_point():
     path = corner(radius_m=1.5, ramp_m=1.0)
     ds, d, v = 0.5, -0.6, 0.5
-    plan = build(single_leader_content(path, constant_speed(v), 20.0, {"R1": (ds, d)}))
+    plan = build(frenet(single_leader_content(path, constant_speed(v), 20.0, {"R1": (ds, d)})))
     ts = np.linspace(ds / v, 20.0, 400)
     s_slot = v * ts - ds
     px, py = path.point(s_slot)
@@ -131,7 +142,9 @@ def test_in_a_clothoid_corner_the_slot_is_the_exact_frenet_point():
 
 
 def test_behind_the_leaders_first_sample_the_slot_waits_on_the_straight_line_back():
-    plan = build(single_leader_content(arc(2.0), constant_speed(0.5), 20.0, {"R1": (1.7, 0.5)}))
+    plan = build(
+        frenet(single_leader_content(arc(2.0), constant_speed(0.5), 20.0, {"R1": (1.7, 0.5)}))
+    )
     assert plan.slot_pose("R1", 0.0) == pytest.approx((-1.7, 0.5, 0.0), abs=1e-12)
     assert plan.slot_pose("R1", 1.0) == pytest.approx((-1.2, 0.5, 0.0), abs=1e-12)
     assert plan.slot_twist("R1", 1.0) == pytest.approx((0.5, 0.0), abs=1e-12)
@@ -139,6 +152,129 @@ def test_behind_the_leaders_first_sample_the_slot_waits_on_the_straight_line_bac
     x, y, _ = plan.slot_pose("R1", 6.0)
     assert math.hypot(x, y - 2.0) == pytest.approx(1.5, abs=1e-6)
     assert plan.robots["R1"].start_pose == pytest.approx((-1.7, 0.5, 0.0), abs=1e-12)
+
+
+def exact_station(path, lam: float, gap: float, d: float) -> float:
+    """σ with Φ_d(σ) = Φ_d(λ) − gap, Φ_d(s) = s − d·θ(s), by bisection on the exact path
+    (straight before its start): an implementation independent of the evaluator's Newton."""
+
+    def phi(s: float) -> float:
+        return s - d * float(path.theta(max(s, 0.0)))
+
+    target = phi(lam) - gap
+    lo, hi = lam - gap - 20.0, lam - gap + 20.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if phi(mid) < target else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+@pytest.mark.parametrize("d", [0.5, -0.5])
+def test_on_a_steady_arc_a_column_keeps_its_row_gap_along_its_own_track(d):
+    # Rows 1.2 m apart in one column at lateral d on a left arc of radius 2 (d > 0: inside).
+    radius, v, gap = 2.0, 0.5, 1.2
+    offsets = {"F": (0.5, d), "B": (0.5 + gap, d)}
+    content = single_leader_content(arc(radius), constant_speed(v), 20.0, offsets)
+    own, old = build(content), build(frenet(copy.deepcopy(content)))
+    assert own.version == 2 and old.version == 1
+    track_r = radius - d
+    for t in np.linspace(12.0, 20.0, 9):  # both rows well on the arc
+        angles = {}
+        for name, plan in (("own", own), ("old", old)):
+            (fx, fy, _), (bx, by, _) = plan.slot_pose("F", t), plan.slot_pose("B", t)
+            assert math.hypot(fx, fy - radius) == pytest.approx(track_r, abs=1e-6)
+            assert math.hypot(bx, by - radius) == pytest.approx(track_r, abs=1e-6)
+            angles[name] = float(wrapped(math.atan2(fy - radius, fx) - math.atan2(by - radius, bx)))
+        # version 2: the arc between them on their own circle is the written gap
+        assert angles["own"] * track_r == pytest.approx(gap, abs=1e-7)
+        # version 1: the gap is measured on the leader's path, (1 − κd) of it on theirs
+        assert angles["old"] * track_r == pytest.approx(gap * (1 - d / radius), abs=1e-7)
+        for role in offsets:
+            assert own.slot_twist(role, t) == pytest.approx((v * (1 - d / radius), v / radius))
+
+
+@pytest.mark.parametrize("d", [0.6, -0.6])
+def test_in_a_clothoid_corner_the_own_track_slot_is_at_its_exact_station(d):
+    path = corner(radius_m=1.5, ramp_m=1.0)
+    ds, v = 0.5, 0.5
+    plan = build(single_leader_content(path, constant_speed(v), 20.0, {"R1": (ds, d)}))
+    ts = np.linspace(0.0, 20.0, 200)
+    sigma = np.array([exact_station(path, v * t, ds, d) for t in ts])
+    s_in = np.maximum(sigma, 0.0)
+    px, py = path.point(s_in)
+    px, py = px + np.minimum(sigma, 0.0), py  # straight back along +x before the start
+    theta = path.theta(s_in)
+    states = plan.slot_states("R1", ts)
+    np.testing.assert_allclose(states[:, 0], px - d * np.sin(theta), atol=3e-5)
+    np.testing.assert_allclose(states[:, 1], py + d * np.cos(theta), atol=3e-5)
+    np.testing.assert_allclose(states[:, 2], theta, atol=3e-5)
+    # its speed follows the curvature at the leader's station, not at its own
+    np.testing.assert_allclose(states[:, 3], v * (1 - path.kappa(v * ts) * d), atol=2e-3)
+    # and on its own track it stays ds behind the leader's normal: Φ_d(λ) − Φ_d(σ) = ds
+    lam = v * ts
+    along = lam - d * path.theta(lam) - (sigma - d * theta)
+    np.testing.assert_allclose(along, ds, atol=1e-9)
+
+
+def test_an_own_track_slot_outside_a_curves_centre_is_refused_but_version_1_reverses():
+    content = single_leader_content(arc(0.8), constant_speed(0.5), 10.0, {"R1": (0.5, 1.0)})
+    with pytest.raises(
+        PlanError,
+        match=r"^assignments\.R1\[0\]: R1's slot at 1 m beside "
+        r"leader 'L0' passes a curve of radius 0\.8 m",
+    ):
+        seal_plan(content)
+    plan = build(frenet(content))
+    assert plan.slot_twist("R1", 5.0)[0] < 0.0  # the Frenet slot drives backwards there
+
+
+def random_plan(rng: np.random.Generator, version: int) -> Plan:
+    """A random corner (clothoid ramps, arc, either side), a trapezoid drive, and a slot that
+    starts behind the path's start, morphs through the corner and holds a new offset."""
+    radius = float(rng.uniform(1.2, 3.0))
+    ramp = float(rng.uniform(0.2, min(1.5, 0.9 * radius * math.pi / 2)))
+    sign = 1.0 if rng.random() < 0.5 else -1.0
+    path = corner(radius_m=radius, ramp_m=ramp, lead_m=float(rng.uniform(0.3, 2.0)))
+    if sign < 0:
+        mirrored = zip(np.diff(path.knots), path.kappa0, path.kappa1, strict=True)
+        path = ExactPath([(p, -k0, -k1) for p, k0, k1 in mirrored][:-1])
+    dist = float(path.knots[-2] + 2.0)
+    samples = sample_leader(path, trapezoid_speed(dist, 0.6, 0.5), 20.0)
+    reach = 0.7 * radius
+    a = (float(rng.uniform(0.0, 2.0)), float(rng.uniform(-reach, reach)))
+    b = (float(rng.uniform(0.0, 2.0)), float(rng.uniform(-reach, reach)))
+    t_a, t_b = float(rng.uniform(0.5, 4.0)), float(rng.uniform(10.0, 14.0))
+    content = plan_content(
+        {"L0": samples},
+        {"R1": [segment(0, t_a, a), segment(t_a, t_b, a, b), segment(t_b, 20.0, b)]},
+        20.0,
+    )
+    content["version"] = version
+    return build(content)
+
+
+@pytest.mark.parametrize("version", [1, 2])
+def test_random_corner_morphs_agree_with_finite_differences_in_both_backends(version):
+    rng = np.random.default_rng(11 + version)
+    checked = 0
+    for _ in range(12):
+        try:
+            plan = random_plan(rng, version)
+        except PlanError as exc:  # a morph that would have to drive backwards is fine to skip
+            assert "drive" in str(exc) or "radius" in str(exc), exc
+            continue
+        ts = np.linspace(0.05, 19.95, 800)
+        states = plan.slot_states("R1", ts)
+        scalar = np.array([plan.slot_state("R1", t) for t in ts])
+        np.testing.assert_allclose(states, scalar, rtol=0, atol=1e-12)
+        direction, speed, turn = finite_differences(plan, "R1", ts)
+        moving = np.abs(states[:, 3]) > 1e-3
+        heading = np.where(states[:, 3] < 0, states[:, 2] + math.pi, states[:, 2])
+        np.testing.assert_allclose(wrapped(direction - heading)[moving], 0.0, atol=1e-4)
+        np.testing.assert_allclose(states[:, 3], speed, atol=1e-4)
+        np.testing.assert_allclose(states[:, 4], turn, atol=1e-3)
+        checked += 1
+    assert checked >= 6
 
 
 # -- formation changes ----------------------------------------------------------------------
@@ -388,7 +524,7 @@ def test_numpy_content_seals_to_the_same_bytes_as_plain_lists():
 # -- one evaluator, two backends ------------------------------------------------------------
 
 
-def rich_plan() -> Plan:
+def rich_plan(version: int = PLAN_VERSION) -> Plan:
     """Corners, a morph, a spin, a hold and a change of leader in one plan."""
     # L0 drives 3 m through a left corner and stops at t = 6.2 s; L1 takes over where it
     # stopped and drives on from t = 9 s.
@@ -400,7 +536,7 @@ def rich_plan() -> Plan:
         straight((x1, y1, th1)), trapezoid_speed(3.0, 0.5, 0.5, 9.0), 20.0, t_from_s=8.0
     )
     first = {"R1": [segment(0, 6.5, (0.5, 0.5), (1.0, -0.4))], "R2": [segment(0, 6.5, (0.5, -0.5))]}
-    draft = build(plan_content({"L0": l0}, first, 20.0))
+    draft = build(dict(plan_content({"L0": l0}, first, 20.0), version=version))
     # As newVL does: each slot's offset from the new leader is where the slot stands, in the
     # new leader's frame (behind its first sample the path runs straight back).
     offsets = {}
@@ -418,11 +554,13 @@ def rich_plan() -> Plan:
         20.0,
         spins={"R2": [{"t0": 6.6, "t1": 7.0, "angle": -1.0}, {"t0": 7.5, "t1": 8.5, "angle": 0.0}]},
     )
+    content["version"] = version
     return build(content)
 
 
-def test_scalar_and_vectorised_evaluation_agree_everywhere():
-    plan = rich_plan()
+@pytest.mark.parametrize("version", SUPPORTED_VERSIONS)
+def test_scalar_and_vectorised_evaluation_agree_everywhere(version):
+    plan = rich_plan(version)
     rng = np.random.default_rng(4)
     ts = np.concatenate([rng.uniform(-2.0, 25.0, 500), [0.0, 6.5, 6.6, 8.0, 8.5, 20.0]])
     for role in plan.roles:
@@ -436,8 +574,9 @@ def test_scalar_and_vectorised_evaluation_agree_everywhere():
         np.testing.assert_allclose(plan.leader_poses(leader_id, ts), scalar, atol=1e-12)
 
 
-def test_the_twist_is_the_time_derivative_of_the_pose():
-    plan = rich_plan()
+@pytest.mark.parametrize("version", SUPPORTED_VERSIONS)
+def test_the_twist_is_the_time_derivative_of_the_pose(version):
+    plan = rich_plan(version)
     ts = np.linspace(0.01, 19.99, 2000)
     for role in plan.roles:
         _, speed, turn = finite_differences(plan, role, ts)
@@ -563,10 +702,12 @@ def test_an_unknown_version_is_refused_with_a_clear_message():
     with pytest.raises(
         PlanError,
         match=r"^plan version 7 is not supported by this "
-        r"choreo_runtime \(supports 1\); compile",
+        r"choreo_runtime \(supports 1, 2\); compile",
     ):
         load_plan(sealed)
-    with pytest.raises(PlanError, match="seal_plan writes version 1"):
+    with pytest.raises(
+        PlanError, match=r"seal_plan writes version 2 \(or an older one it reads: 1, 2\)"
+    ):
         seal_plan(sealed)
 
 
@@ -852,7 +993,7 @@ def test_the_schema_describes_the_same_keys_as_the_validator():
     )
     assert set(defs["event"]["properties"]["kind"]["enum"]) == set(plan_validate.EVENT_KINDS)
     assert defs["sample"]["minItems"] == defs["sample"]["maxItems"] == 8
-    assert schema["properties"]["version"]["enum"] == [PLAN_VERSION]
+    assert schema["properties"]["version"]["enum"] == list(SUPPORTED_VERSIONS)
     for name in ("robot", "leader", "segment", "turn", "event"):
         assert defs[name]["additionalProperties"] is False
 
