@@ -1,33 +1,45 @@
 """The smooth leader's speed profile: as fast as every member's own slot allows, no faster.
 
 A slot at lateral offset d follows the leader's path at v = ṡ·F(λ) and ω = ṡ·W(λ), where ṡ is
-the leader's speed and F, W depend only on the geometry at the leader's arc length λ (on a
-constant offset F = 1 − κ(λ − Δs)·d and W = κ(λ − Δs); during a formation change the morph's
-terms join in — `frenet_slot` of the plan evaluator computes both). Its accelerations are then
+the leader's speed and F, W depend only on the geometry at the leader's arc length λ. Slots
+keep their distance behind along their own track (plan version 2, `track_station`): the slot
+sits at the station σ with Φ_d(σ) = Φ_d(λ) − Δs, Φ_d(s) = s − d·θ(s), so on a constant offset
+F = 1 − κ(λ)·d and W = κ(σ)·(1 − κ(λ)d)/(1 − κ(σ)d); during a formation change the morph's
+terms join in — `slot_on_path` of the plan evaluator computes both. Its accelerations are then
 
     a = s̈·F + ṡ²·F'        α = s̈·W + ṡ²·W'        (F', W' = d/dλ)
 
 so with u = ṡ² every limit is linear in (u, s̈). On a grid of leader arc lengths with s̈
-constant per cell (u linear), F and W are linear per cell wherever the grid has a node at every
-curvature knot as each member sees it (knot + Δs), so checking the limits at both ends of a
-cell checks them on the whole cell. A backward pass (how fast may the leader be here and still
-stop in time) and a forward pass (how fast can it get here) give the time-optimal profile
-within every member's v_max (capped by the cruise speed), ω_max, a_max and alpha_max, and the
-leader's own cruise speed and π/2 rad/s.
+constant per cell (u linear), F is linear per cell wherever the grid has a node at every
+curvature knot, and W is smooth per cell wherever it also has one at every λ at which a member
+reaches a knot with its station (Φ_d inverted: `reaching`); between nodes W is close to linear
+on the grid's few centimetres, and the 100 Hz verify-and-slow loop (compiler/__init__.py) catches
+what is not. A backward pass (how fast may the leader be here and still stop in time) and a
+forward pass (how fast can it get here) give the time-optimal profile within every member's v_max
+(capped by the cruise speed), ω_max, a_max and alpha_max, and the leader's own cruise speed and
+π/2 rad/s.
 
 Members that share Δs, limits and a constant offset constrain only through their extreme d
-(F is linear in d), so a 32 × 32 grid costs 32 × 2 members, not 1,024.
+(F is linear in d; W lies between the extremes' wherever the stations of a column's members
+see the same curvature, and the verification checks the extremes at 100 Hz), so a 32 × 32 grid
+costs 32 × 2 members, not 1,024.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from choreo_runtime.plan_eval import ARRAY, frenet_slot, smooth_profile
+from choreo_runtime.plan_eval import (
+    ARRAY,
+    morph_offsets,
+    needs_track_solve,
+    slot_on_path,
+    track_station,
+)
 
 from choreolang.compiler.paths import Array, Path
 
@@ -124,8 +136,17 @@ class Profile:
         return float(self.t_s[j] + 2.0 * x / (math.sqrt(u0) + math.sqrt(max(ux, 0.0))))
 
 
+def _heading(path: Path) -> Callable[[Array], tuple[Array, Array]]:
+    def heading_at(s: Array) -> tuple[Array, Array]:
+        _, _, theta, kappa, _ = path.evaluate(s)
+        return theta, kappa
+
+    return heading_at
+
+
 def factors(path: Path, lam: Array, spans: Sequence[OffsetSpan]) -> tuple[Array, ...]:
-    """(F, W): a slot's speed and turn rate per unit of leader speed at leader arc lengths."""
+    """(F, W): a slot's speed and turn rate per unit of leader speed at leader arc lengths
+    (the plan evaluator's own-track slot, `slot_on_path`, on the compiler's exact path)."""
     speed = np.zeros_like(lam)
     turn = np.zeros_like(lam)
     for span in spans:
@@ -133,28 +154,49 @@ def factors(path: Path, lam: Array, spans: Sequence[OffsetSpan]) -> tuple[Array,
         if not mask.any():
             continue
         at = lam[mask]
-        ds0, d0 = span.offset_from
-        dds, dd = span.offset_to[0] - ds0, span.offset_to[1] - d0
         if span.morphs:
-            travel = span.lam1_m - span.lam0_m
-            u = np.clip((at - span.lam0_m) / travel, 0.0, 1.0)
-            sig, dsig, ddsig = smooth_profile(u)
-            ds, d = ds0 + dds * sig, d0 + dd * sig
-            g1, g2 = 1.0 - dds * dsig / travel, -dds * ddsig / travel**2
-            d1, d2 = dd * dsig / travel, dd * ddsig / travel**2
-        else:
-            ds, d = np.full_like(at, ds0), np.full_like(at, d0)
-            g1, g2, d1, d2 = (
-                np.ones_like(at),
-                np.zeros_like(at),
-                np.zeros_like(at),
-                np.zeros_like(at),
+            offsets = morph_offsets(
+                ARRAY,
+                at,
+                span.lam0_m,
+                span.lam1_m - span.lam0_m,
+                span.offset_from,
+                span.offset_to,
             )
-        px, py, th, kappa, dkappa = path.evaluate(at - ds)
-        _, _, _, v, w = frenet_slot(ARRAY, px, py, th, kappa, dkappa, d, g1, g2, d1, d2)
+        else:
+            ds, d = span.offset_from
+            offsets = (ds, 0.0, 0.0, d, 0.0, 0.0)
+        own_track = needs_track_solve(span.offset_from, span.offset_to)
+        _, _, _, v, w = slot_on_path(ARRAY, path.evaluate, _heading(path), at, offsets, own_track)
         speed[mask] = v
         turn[mask] = w
     return speed, turn
+
+
+def station_of(path: Path, lam: Array, span: OffsetSpan) -> Array:
+    """The own-track station σ on `path` of a slot with `span`'s offsets at leader arc lengths
+    `lam` (the plan evaluator's `track_station`)."""
+    lam = np.asarray(lam, dtype=float)
+    if span.morphs:
+        ds, _, _, d, _, _ = morph_offsets(
+            ARRAY, lam, span.lam0_m, span.lam1_m - span.lam0_m, span.offset_from, span.offset_to
+        )
+    else:
+        ds, d = span.offset_from
+    if not needs_track_solve(span.offset_from, span.offset_to):
+        return np.asarray(lam - ds)
+    _, _, theta, _, _ = path.evaluate(lam)
+    return np.asarray(track_station(ARRAY, _heading(path), lam, theta, ds, d))
+
+
+def reaching(path: Path, stations: Array, ds: float, d: float) -> Array:
+    """The leader arc lengths at which a constant own-track slot (ds, d) reaches `stations`
+    on the path: Φ_d inverted, `track_station` with −ds."""
+    stations = np.asarray(stations, dtype=float)
+    if not needs_track_solve((ds, d), (ds, d)):
+        return stations + ds
+    _, _, theta, _, _ = path.evaluate(stations)
+    return np.asarray(track_station(ARRAY, _heading(path), stations, theta, -ds, d))
 
 
 def _turn_rate_jumps(path: Path, member: Member) -> list[tuple[float, float, float]]:
@@ -171,10 +213,7 @@ def _turn_rate_jumps(path: Path, member: Member) -> list[tuple[float, float, flo
             continue
 
         def sigma(lam: float, span: OffsetSpan = span) -> float:
-            travel = span.lam1_m - span.lam0_m
-            u = min(max((lam - span.lam0_m) / travel, 0.0), 1.0)
-            ds0, dds = span.offset_from[0], span.offset_to[0] - span.offset_from[0]
-            return lam - (ds0 + dds * float(smooth_profile(u)[0]))
+            return float(station_of(path, np.array([lam]), span)[0])
 
         lo_s, hi_s = sigma(span.lam0_m), sigma(span.lam1_m)
         for knot in knots[(knots > lo_s) & (knots < hi_s)].tolist():
@@ -207,14 +246,14 @@ def _grid(
         for span in m.spans:
             nodes.append(np.array([span.lam0_m, span.lam1_m]))
             if not span.morphs:
-                shifts.add((span.offset_from[0], span.lam0_m, span.lam1_m))
+                shifts.add((*span.offset_from, span.lam0_m, span.lam1_m))
             else:
                 # a morph's turn rate changes fast near its ends: resolve it finely
                 fine = max(8, math.ceil((span.lam1_m - span.lam0_m) / min(step_m, _MORPH_STEP_M)))
                 nodes.append(np.linspace(span.lam0_m, span.lam1_m, fine + 1))
     exact = [knots[(knots > lam0 + _MIN_CELL_M) & (knots < lam1 - _MIN_CELL_M)]]
-    for ds, a, b in sorted(shifts):
-        shifted = knots + ds
+    for ds, d, a, b in sorted(shifts):
+        shifted = reaching(path, knots, ds, d)
         lo, hi = max(a, lam0) + _MIN_CELL_M, min(b, lam1) - _MIN_CELL_M
         exact.append(shifted[(shifted > lo) & (shifted < hi)])
     nodes.append(np.asarray(extra, dtype=float))

@@ -319,6 +319,14 @@ def track_station(
     return ops.iterate(update, state, TRACK_MAX_STEPS)[0]
 
 
+def needs_track_solve(offset_from: Tuple[float, float], offset_to: Tuple[float, float]) -> bool:
+    """Whether an own-track slot needs `track_station` at all. Both rules agree exactly,
+    σ = λ − Δs, for a constant offset on the path itself (d = 0) and for one abreast of the
+    leader (Δs = 0: σ = λ, even at a curve's centre, where a slot turns on the spot); and on
+    a straight path (the caller knows)."""
+    return offset_from != offset_to or (offset_from[0] != 0.0 and offset_from[1] != 0.0)
+
+
 def morph_offsets(
     ops: Any,
     lam: Any,
@@ -406,10 +414,8 @@ class SegmentTable:
         self.dds = offset_to[0] - offset_from[0]
         self.dd = offset_to[1] - offset_from[1]
         self.morphs = offset_from != offset_to
-        # On a straight path, or for a slot on the path itself, both rules agree exactly:
-        # σ = λ − Δs without a solve.
-        self.own_track = bool(
-            own_track and not leader.straight and (self.morphs or self.d_from != 0.0)
+        self.own_track = (
+            own_track and not leader.straight and needs_track_solve(offset_from, offset_to)
         )
         self.s_start = float(leader.s_at(SCALAR, t0)[0])
         self.travel_m = float(leader.s_at(SCALAR, t1)[0]) - self.s_start
