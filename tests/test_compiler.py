@@ -125,7 +125,17 @@ def test_the_formation_slows_in_a_curve_so_the_outer_robot_keeps_up() -> None:
     ts = np.linspace(0.0, plan.duration, 4001)
     outer, turn = plan.slot_twists("R1", ts).T
     inner = plan.slot_twists("R2", ts)[:, 0]
-    on_arc = np.abs(turn) >= np.abs(turn).max() * 0.999
+    # the leader and both slots on the arc: own-track slots (plan version 2) are 0.5 m behind
+    # along their own circles, so the inner one reaches the arc's end a little later, and
+    # where the leader has left it the inner slot already drives at the leader's speed
+    samples = np.array(plan.to_dict()["leaders"][0]["samples"])
+    leader_on_arc = np.abs(np.interp(ts, samples[:, 0], samples[:, 7])) >= 1 / 3 - 1e-6
+    inner_turn = plan.slot_twists("R2", ts)[:, 1]
+    on_arc = (np.abs(turn) >= np.abs(turn).max() * 0.999) & (
+        np.abs(inner_turn) >= np.abs(turn).max() * 0.999
+    )
+    on_arc &= leader_on_arc
+    assert on_arc.sum() > 100
     assert outer[on_arc] == pytest.approx(0.7, abs=4e-3)
     assert inner[on_arc] == pytest.approx(outer[on_arc] * 2.4 / 3.6, rel=0.02)
     assert np.abs(turn[on_arc]) == pytest.approx(0.7 / 3.6, rel=0.02)

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 from choreo_runtime import turn_duration_s
+from choreo_runtime.plan import OWN_TRACK_VERSION, PLAN_VERSION
 from choreo_runtime.plan_eval import SCALAR, LeaderTable, SegmentTable
 
 from choreolang import codes
@@ -170,6 +171,10 @@ class Assembler:
         self.program = program
         self.show = show
         self.leader_mode = leader
+        # The smooth leader's slots keep their row gaps along their own tracks (plan version
+        # 2); the thesis leader reproduces the thesis, whose slots sit at σ = λ − Δs on the
+        # leader's path (version 1, the Frenet frame of §5.3).
+        self.plan_version = PLAN_VERSION if leader == "smooth" else 1
         self.slowdowns = slowdowns
         self.roles = sorted(program.roles, key=natural_key)
         self.models: dict[str, RobotModel] = {}
@@ -312,6 +317,7 @@ class Assembler:
             "assignments": {r: list(segs) for r, segs in self.assignments.items()},
             "events": events,
             "meta": {"leader": self.leader_mode},
+            "version": self.plan_version,
         }
         spins = {r: turns for r, turns in self.spins.items() if turns}
         if spins:
@@ -337,6 +343,7 @@ class Assembler:
                 tables[leader_id],
                 tuple(seg["offset_from"]),
                 tuple(seg["offset_to"]),
+                own_track=self.plan_version >= OWN_TRACK_VERSION,
             )
             x, y, theta, _, _ = table.state_at(SCALAR, min(max(t, seg["t0"]), seg["t1"]), 0.0)
             out[role] = Standing(float(x), float(y), float(theta))

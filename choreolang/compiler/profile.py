@@ -229,6 +229,37 @@ def _turn_rate_jumps(path: Path, member: Member) -> list[tuple[float, float, flo
     return out
 
 
+_CURVE_SPLIT = 0.25
+"""A cell of a member whose turn rate curves (`_turn_rate_curves`) is halved while its turn
+rate at the middle is more than this share of the rise across it off the straight line (the
+parabola's end slopes then differ from the secant by at most this share)."""
+_CURVE_ROUNDS = 4
+
+
+def _turn_rate_curves(member: Member) -> bool:
+    """Whether a member's W is not linear per cell: an own-track slot at a constant offset
+    (its station reaches curvature at its own pace, and W carries 1/(1 − κ(σ)d)). Morphs are
+    on their own fine grid."""
+    return any(not s.morphs and needs_track_solve(s.offset_from, s.offset_to) for s in member.spans)
+
+
+def _refine(path: Path, lam: Array, curved: Sequence[Member]) -> Array:
+    """`lam` with the cells halved where a curved member's turn rate bends (see _CURVE_SPLIT)."""
+    for _ in range(_CURVE_ROUNDS if curved else 0):
+        mid = 0.5 * (lam[1:] + lam[:-1])
+        split = np.zeros(len(mid), dtype=bool)
+        for member in curved:
+            _, turn = factors(path, lam, member.spans)
+            _, middle = factors(path, mid, member.spans)
+            bend = np.abs(middle - 0.5 * (turn[1:] + turn[:-1]))
+            split |= 4.0 * bend > _CURVE_SPLIT * np.abs(np.diff(turn)) + 1e-9
+        split &= np.diff(lam) > 2.0 * _MIN_CELL_M
+        if not split.any():
+            break
+        lam = np.sort(np.concatenate([lam, mid[split]]))
+    return lam
+
+
 def _grid(
     path: Path,
     lam0: float,
@@ -304,6 +335,9 @@ def speed_profile(
     jumps = [j for m in members for j in _turn_rate_jumps(path, m)]
     extra += [j[0] for j in jumps]
     lam = _grid(path, lam0_m, lam1_m, members, extra, step_m)
+    curved = [m for m in members if _turn_rate_curves(m)]
+    lam = _refine(path, lam, curved)
+    mid = 0.5 * (lam[1:] + lam[:-1])
     n = len(lam)
     h = np.diff(lam)
     factor = np.ones(n)
@@ -339,23 +373,37 @@ def speed_profile(
         with np.errstate(divide="ignore"):
             ucap = np.minimum(ucap, (v_lim / speed) ** 2)
             ucap = np.minimum(ucap, (lim.w_rad_s * factor / np.abs(turn)) ** 2)
-        for values, limit in ((speed, lim.a_m_s2), (turn, lim.alpha_rad_s2)):
-            slope = np.diff(values) / h
+        secant = np.diff(speed) / h
+        slopes = [(speed, secant, secant, lim.a_m_s2)]
+        if m in curved:
+            # W is not linear per cell: its slope at each end of the cell from the parabola
+            # through both ends and the middle
+            _, middle = factors(path, mid, m.spans)
+            w0, w1 = turn[:-1], turn[1:]
+            slope0 = (4.0 * middle - 3.0 * w0 - w1) / h
+            slope1 = (3.0 * w1 + w0 - 4.0 * middle) / h
+            slopes.append((turn, slope0, slope1, lim.alpha_rad_s2))
+        else:
+            secant = np.diff(turn) / h
+            slopes.append((turn, secant, secant, lim.alpha_rad_s2))
+        for values, slope0, slope1, limit in slopes:
             limit_c = np.full(n - 1, limit)
+            steepest = np.maximum(np.abs(slope0), np.abs(slope1))
             with np.errstate(divide="ignore"):
-                hold = _ACCEL_RESERVE * limit_c / np.abs(slope)
+                hold = _ACCEL_RESERVE * limit_c / steepest
             ucap[:-1] = np.minimum(ucap[:-1], hold)
             ucap[1:] = np.minimum(ucap[1:], hold)
-            flat = np.abs(slope) <= 1e-12
+            flat = steepest <= 1e-12
             mag = np.maximum(np.abs(values[:-1]), np.abs(values[1:]))
             with np.errstate(divide="ignore"):
                 sdd_bound = np.where(flat, np.minimum(sdd_bound, limit_c / mag), sdd_bound)
             for j in np.nonzero(~flat)[0].tolist():
                 two_h = 2.0 * h[j]
-                f0, f1, fp, a = values[j], values[j + 1], slope[j], limit_c[j]
+                f0, f1, a = values[j], values[j + 1], limit_c[j]
+                fp0, fp1 = slope0[j], slope1[j]
                 # value at end 0 = p·u1 + q·u0, at end 1 likewise (s̈ = (u1 − u0) / 2h)
-                rows[j].append((f0 / two_h, fp - f0 / two_h, a))
-                rows[j].append((f1 / two_h + fp, -f1 / two_h, a))
+                rows[j].append((f0 / two_h, fp0 - f0 / two_h, a))
+                rows[j].append((f1 / two_h + fp1, -f1 / two_h, a))
     for at, jump, alpha in jumps:
         # a slot's turn rate steps here: keep the step within what the limit allows in one
         # sampling period of the robots' controllers (and of the acceptance checks)
