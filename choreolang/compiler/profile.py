@@ -200,8 +200,9 @@ def reaching(path: Path, stations: Array, ds: float, d: float) -> Array:
 
 
 def _turn_rate_jumps(path: Path, member: Member) -> list[tuple[float, float, float]]:
-    """(leader arc length, size of the step in W, alpha limit) wherever a morphing slot
-    passes a path knot at which dκ/ds changes: its turn rate steps there (see `factors`)."""
+    """(leader arc length, size of the step in W, alpha limit) wherever a morphing slot's
+    station or its leader passes a path knot at which dκ/ds changes: its turn rate may step
+    there (see `factors`; the step is 0 where it only kinks, and the node is still wanted)."""
     out: list[tuple[float, float, float]] = []
     if not path.pieces:
         return out
@@ -216,16 +217,16 @@ def _turn_rate_jumps(path: Path, member: Member) -> list[tuple[float, float, flo
             return float(station_of(path, np.array([lam]), span)[0])
 
         lo_s, hi_s = sigma(span.lam0_m), sigma(span.lam1_m)
+        crossings = knots[(knots > span.lam0_m) & (knots < span.lam1_m)].tolist()
         for knot in knots[(knots > lo_s) & (knots < hi_s)].tolist():
             a, b = span.lam0_m, span.lam1_m
             for _ in range(60):  # sigma is increasing wherever the slot drives forward
                 mid = (a + b) / 2
                 a, b = (mid, b) if sigma(mid) < knot else (a, mid)
-            at = (a + b) / 2
+            crossings.append((a + b) / 2)
+        for at in crossings:
             _, w = factors(path, np.array([at - 1e-6, at + 1e-6]), [span])
-            step = abs(float(w[1] - w[0]))
-            if step > 1e-6:
-                out.append((at, step, member.limits.alpha_rad_s2))
+            out.append((at, abs(float(w[1] - w[0])), member.limits.alpha_rad_s2))
     return out
 
 
@@ -237,10 +238,9 @@ _CURVE_ROUNDS = 4
 
 
 def _turn_rate_curves(member: Member) -> bool:
-    """Whether a member's W is not linear per cell: an own-track slot at a constant offset
-    (its station reaches curvature at its own pace, and W carries 1/(1 − κ(σ)d)). Morphs are
-    on their own fine grid."""
-    return any(not s.morphs and needs_track_solve(s.offset_from, s.offset_to) for s in member.spans)
+    """Whether a member's W is not linear per cell: an own-track slot (its station reaches
+    curvature at its own pace, and W carries 1/(1 − κ(σ)d)), a morph's anyway."""
+    return any(needs_track_solve(s.offset_from, s.offset_to) for s in member.spans)
 
 
 def _refine(path: Path, lam: Array, curved: Sequence[Member]) -> Array:
@@ -332,8 +332,9 @@ def speed_profile(
     """
     extra = [c.lam0_m for c in leader_caps] + [c.lam1_m for c in leader_caps]
     extra += [w[0] for w in slowdowns] + [w[1] for w in slowdowns]
-    jumps = [j for m in members for j in _turn_rate_jumps(path, m)]
-    extra += [j[0] for j in jumps]
+    crossings = [j for m in members for j in _turn_rate_jumps(path, m)]
+    extra += [j[0] for j in crossings]
+    jumps = [j for j in crossings if j[1] > 1e-6]
     lam = _grid(path, lam0_m, lam1_m, members, extra, step_m)
     curved = [m for m in members if _turn_rate_curves(m)]
     lam = _refine(path, lam, curved)
