@@ -124,18 +124,31 @@ class Path:
         """This path with `pieces` driven after its end."""
         return Path(self.start, [*self.pieces, *pieces])
 
-    def evaluate(self, s: Array) -> tuple[Array, ...]:
-        """(x, y, theta, kappa, dkappa/ds) at the arc lengths `s` (an array)."""
-        s = np.asarray(s, dtype=float)
+    def _local(self, s: Array) -> tuple[Array, ...]:
+        """(s clipped to the path, piece index, arc length into the piece, its start heading,
+        start curvature and dκ/ds) at the arc lengths `s`."""
         n = len(self.pieces)
         sc = np.clip(s, 0.0, self.length_m)
         i = np.clip(np.searchsorted(self.knots, sc, side="right") - 1, 0, max(n - 1, 0))
         u = sc - self.knots[i]
-        x0, y0, th0 = self._x[i], self._y[i], self._theta[i]
-        k0, c = self._k0[i], self._c[i]
+        th0, k0, c = self._theta[i], self._k0[i], self._c[i]
         if n == 0:
             u = np.zeros_like(sc)
             k0 = c = np.zeros_like(sc)
+        return sc, i, u, th0, k0, c
+
+    def heading(self, s: Array) -> tuple[Array, Array]:
+        """(theta, kappa) at the arc lengths `s`: `evaluate` without the position."""
+        s = np.asarray(s, dtype=float)
+        sc, _, u, th0, k0, c = self._local(s)
+        theta = th0 + k0 * u + 0.5 * c * u * u
+        return theta, np.where(s == sc, k0 + c * u, 0.0)
+
+    def evaluate(self, s: Array) -> tuple[Array, ...]:
+        """(x, y, theta, kappa, dkappa/ds) at the arc lengths `s` (an array)."""
+        s = np.asarray(s, dtype=float)
+        sc, i, u, th0, k0, c = self._local(s)
+        x0, y0 = self._x[i], self._y[i]
         kappa = k0 + c * u
         theta = th0 + k0 * u + 0.5 * c * u * u
         half = k0 * u / 2.0

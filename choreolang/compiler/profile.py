@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -136,14 +136,6 @@ class Profile:
         return float(self.t_s[j] + 2.0 * x / (math.sqrt(u0) + math.sqrt(max(ux, 0.0))))
 
 
-def _heading(path: Path) -> Callable[[Array], tuple[Array, Array]]:
-    def heading_at(s: Array) -> tuple[Array, Array]:
-        _, _, theta, kappa, _ = path.evaluate(s)
-        return theta, kappa
-
-    return heading_at
-
-
 def factors(path: Path, lam: Array, spans: Sequence[OffsetSpan]) -> tuple[Array, ...]:
     """(F, W): a slot's speed and turn rate per unit of leader speed at leader arc lengths
     (the plan evaluator's own-track slot, `slot_on_path`, on the compiler's exact path)."""
@@ -167,7 +159,7 @@ def factors(path: Path, lam: Array, spans: Sequence[OffsetSpan]) -> tuple[Array,
             ds, d = span.offset_from
             offsets = (ds, 0.0, 0.0, d, 0.0, 0.0)
         own_track = needs_track_solve(span.offset_from, span.offset_to)
-        _, _, _, v, w = slot_on_path(ARRAY, path.evaluate, _heading(path), at, offsets, own_track)
+        _, _, _, v, w = slot_on_path(ARRAY, path.evaluate, path.heading, at, offsets, own_track)
         speed[mask] = v
         turn[mask] = w
     return speed, turn
@@ -186,7 +178,7 @@ def station_of(path: Path, lam: Array, span: OffsetSpan) -> Array:
     if not needs_track_solve(span.offset_from, span.offset_to):
         return np.asarray(lam - ds)
     _, _, theta, _, _ = path.evaluate(lam)
-    return np.asarray(track_station(ARRAY, _heading(path), lam, theta, ds, d))
+    return np.asarray(track_station(ARRAY, path.heading, lam, theta, ds, d))
 
 
 def reaching(path: Path, stations: Array, ds: float, d: float) -> Array:
@@ -196,7 +188,7 @@ def reaching(path: Path, stations: Array, ds: float, d: float) -> Array:
     if not needs_track_solve((ds, d), (ds, d)):
         return stations + ds
     _, _, theta, _, _ = path.evaluate(stations)
-    return np.asarray(track_station(ARRAY, _heading(path), stations, theta, -ds, d))
+    return np.asarray(track_station(ARRAY, path.heading, stations, theta, -ds, d))
 
 
 def _turn_rate_jumps(path: Path, member: Member) -> list[tuple[float, float, float]]:
@@ -244,19 +236,36 @@ def _turn_rate_curves(member: Member) -> bool:
 
 
 def _refine(path: Path, lam: Array, curved: Sequence[Member]) -> Array:
-    """`lam` with the cells halved where a curved member's turn rate bends (see _CURVE_SPLIT)."""
-    for _ in range(_CURVE_ROUNDS if curved else 0):
-        mid = 0.5 * (lam[1:] + lam[:-1])
-        split = np.zeros(len(mid), dtype=bool)
-        for member in curved:
-            _, turn = factors(path, lam, member.spans)
-            _, middle = factors(path, mid, member.spans)
-            bend = np.abs(middle - 0.5 * (turn[1:] + turn[:-1]))
-            split |= 4.0 * bend > _CURVE_SPLIT * np.abs(np.diff(turn)) + 1e-9
-        split &= np.diff(lam) > 2.0 * _MIN_CELL_M
+    """`lam` with the cells halved where a curved member's turn rate bends (see _CURVE_SPLIT);
+    after the first round only the halves of split cells are looked at again."""
+    if not curved:
+        return lam
+    values = [factors(path, lam, m.spans)[1] for m in curved]
+    candidates = np.ones(len(lam) - 1, dtype=bool)
+    for _ in range(_CURVE_ROUNDS):
+        idx = np.nonzero(candidates & (np.diff(lam) > 2.0 * _MIN_CELL_M))[0]
+        if not len(idx):
+            break
+        mid = 0.5 * (lam[idx] + lam[idx + 1])
+        split = np.zeros(len(idx), dtype=bool)
+        middles = []
+        for member, turn in zip(curved, values, strict=True):
+            middle = factors(path, mid, member.spans)[1]
+            bend = np.abs(middle - 0.5 * (turn[idx] + turn[idx + 1]))
+            split |= 4.0 * bend > _CURVE_SPLIT * np.abs(turn[idx + 1] - turn[idx]) + 1e-9
+            middles.append(middle)
         if not split.any():
             break
-        lam = np.sort(np.concatenate([lam, mid[split]]))
+        order = np.argsort(np.concatenate([lam, mid[split]]), kind="stable")
+        lam = np.concatenate([lam, mid[split]])[order]
+        values = [
+            np.concatenate([turn, middle[split]])[order]
+            for turn, middle in zip(values, middles, strict=True)
+        ]
+        new = np.concatenate(
+            [np.zeros(len(order) - int(split.sum()), bool), np.ones(int(split.sum()), bool)]
+        )[order]
+        candidates = new[:-1] | new[1:]
     return lam
 
 

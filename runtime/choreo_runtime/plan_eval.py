@@ -171,6 +171,18 @@ def _monotone_slopes(t: np.ndarray, s: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.clip(v, 0.0, limit)
 
 
+def _kappa_bounds(row: Tuple[float, ...], a: float, b: float) -> Tuple[float, float, float]:
+    """Curvature of a path table row at arc lengths a and b and at its extremum between them
+    (a repeated where there is none): κ is the quadratic c1 + 2·c2·h + 3·c3·h²."""
+    c1, c2, c3 = row[10], row[11], row[12]
+    ha, hb = a - row[0], b - row[0]
+    points = [ha, hb, ha]
+    if c3 != 0.0 and ha < -c2 / (3.0 * c3) < hb:
+        points[2] = -c2 / (3.0 * c3)
+    k0, k1, k2 = (c1 + h * (2.0 * c2 + 3.0 * h * c3) for h in points)
+    return k0, k1, k2
+
+
 class LeaderTable:
     """One leader's interpolants: arc length over time, and its path over arc length."""
 
@@ -205,6 +217,14 @@ class LeaderTable:
         self.path = CubicTable(ks, [(kx, np.cos(kth)), (ky, np.sin(kth)), (kth, kkap)])
         # A path whose heading never changes: every slot rule is σ = λ − Δs on it.
         self.straight = bool(np.all(self.path.rows[:, 10:13] == 0.0))
+        bounds = np.array(
+            [
+                _kappa_bounds(row, self.path.knots_list[k], self.path.knots_list[k + 1])
+                for k, row in enumerate(self.path.rows_list)
+            ]
+        )
+        self._kappa_min = bounds.min(axis=1)
+        self._kappa_max = bounds.max(axis=1)
 
     def s_at(self, ops: Any, t: Any) -> Tuple[Any, Any]:
         """Arc length s (m) and its rate ds/dt (m/s) at time t; held before and after."""
@@ -238,22 +258,20 @@ class LeaderTable:
     def kappa_range(self, s0: float, s1: float) -> Tuple[float, float]:
         """(min, max) of the path's curvature over arc lengths [s0, s1] (0 beyond the ends)."""
         table = self.path
-        out = []
-        if s0 < table.first or s1 > table.last:
-            out.append(0.0)
+        out = [0.0] if (s0 < table.first or s1 > table.last) else []
         lo, hi = max(s0, table.first), min(s1, table.last)
         if lo <= hi:
-            first = max(bisect_right(table.knots_list, lo) - 1, 0)
-            last = min(bisect_right(table.knots_list, hi) - 1, len(table.rows_list) - 1)
-            for k in range(first, last + 1):
-                row = table.rows_list[k]
-                a = max(lo, row[0]) - row[0]
-                b = min(hi, table.knots_list[k + 1]) - row[0]
-                c1, c2, c3 = row[10], row[11], row[12]
-                points = [a, b]
-                if c3 != 0.0 and a < -c2 / (3.0 * c3) < b:
-                    points.append(-c2 / (3.0 * c3))
-                out.extend(c1 + h * (2.0 * c2 + 3.0 * h * c3) for h in points)
+            last_row = len(table.rows_list) - 1
+            first = min(max(bisect_right(table.knots_list, lo) - 1, 0), last_row)
+            last = min(max(bisect_right(table.knots_list, hi) - 1, 0), last_row)
+            # the partial intervals at both ends exactly, whole ones from the table's bounds
+            for k in {first, last}:
+                a = max(lo, table.knots_list[k])
+                b = min(hi, table.knots_list[k + 1])
+                out.extend(_kappa_bounds(table.rows_list[k], a, b))
+            if last > first + 1:
+                out.append(float(self._kappa_min[first + 1 : last].min()))
+                out.append(float(self._kappa_max[first + 1 : last].max()))
         return min(out), max(out)
 
     def heading_at(self, ops: Any, s: Any) -> Tuple[Any, Any]:

@@ -228,6 +228,23 @@ def test_an_own_track_slot_outside_a_curves_centre_is_refused_but_version_1_reve
     assert plan.slot_twist("R1", 5.0)[0] < 0.0  # the Frenet slot drives backwards there
 
 
+def test_kappa_range_bounds_the_interpolated_curvature_exactly():
+    from choreo_runtime.plan_eval import SCALAR, LeaderTable
+
+    samples = np.array(sample_leader(corner(radius_m=1.3, ramp_m=0.7), constant_speed(0.4), 20.0))
+    table = LeaderTable("L0", samples)
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        a, b = np.sort(rng.uniform(-1.0, 9.0, 2))
+        dense = np.linspace(a, b, 4001)
+        kappa = np.array([table.heading_at(SCALAR, float(x))[1] for x in dense])
+        lo, hi = table.kappa_range(float(a), float(b))
+        assert lo <= kappa.min() + 1e-12 and hi >= kappa.max() - 1e-12
+        assert lo == pytest.approx(kappa.min(), abs=2e-3) and hi == pytest.approx(
+            kappa.max(), abs=2e-3
+        )
+
+
 def random_plan(rng: np.random.Generator, version: int) -> Plan:
     """A random corner (clothoid ramps, arc, either side), a trapezoid drive, and a slot that
     starts behind the path's start, morphs through the corner and holds a new offset."""
