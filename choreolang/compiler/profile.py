@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -136,6 +136,14 @@ class Profile:
         return float(self.t_s[j] + 2.0 * x / (math.sqrt(u0) + math.sqrt(max(ux, 0.0))))
 
 
+def _turning(path: Path) -> Callable[[Array], tuple[Array, Array, Array]]:
+    def turning_at(s: Array) -> tuple[Array, Array, Array]:
+        _, _, theta, kappa, dkappa = path.evaluate(s)
+        return theta, kappa, dkappa
+
+    return turning_at
+
+
 def factors(path: Path, lam: Array, spans: Sequence[OffsetSpan]) -> tuple[Array, ...]:
     """(F, W): a slot's speed and turn rate per unit of leader speed at leader arc lengths
     (the plan evaluator's own-track slot, `slot_on_path`, on the compiler's exact path)."""
@@ -159,7 +167,9 @@ def factors(path: Path, lam: Array, spans: Sequence[OffsetSpan]) -> tuple[Array,
             ds, d = span.offset_from
             offsets = (ds, 0.0, 0.0, d, 0.0, 0.0)
         own_track = needs_track_solve(span.offset_from, span.offset_to)
-        _, _, _, v, w = slot_on_path(ARRAY, path.evaluate, path.heading, at, offsets, own_track)
+        _, _, _, v, w = slot_on_path(
+            ARRAY, path.evaluate, path.heading, _turning(path), at, offsets, own_track
+        )
         speed[mask] = v
         turn[mask] = w
     return speed, turn
@@ -177,8 +187,8 @@ def station_of(path: Path, lam: Array, span: OffsetSpan) -> Array:
         ds, d = span.offset_from
     if not needs_track_solve(span.offset_from, span.offset_to):
         return np.asarray(lam - ds)
-    _, _, theta, _, _ = path.evaluate(lam)
-    return np.asarray(track_station(ARRAY, path.heading, lam, theta, ds, d))
+    theta, kappa = path.heading(lam)
+    return np.asarray(track_station(ARRAY, path.heading, lam, theta, ds, d, kappa))
 
 
 def reaching(path: Path, stations: Array, ds: float, d: float) -> Array:
@@ -187,8 +197,8 @@ def reaching(path: Path, stations: Array, ds: float, d: float) -> Array:
     stations = np.asarray(stations, dtype=float)
     if not needs_track_solve((ds, d), (ds, d)):
         return stations + ds
-    _, _, theta, _, _ = path.evaluate(stations)
-    return np.asarray(track_station(ARRAY, path.heading, stations, theta, -ds, d))
+    theta, kappa = path.heading(stations)
+    return np.asarray(track_station(ARRAY, path.heading, stations, theta, -ds, d, kappa))
 
 
 def _turn_rate_jumps(path: Path, member: Member) -> list[tuple[float, float, float]]:

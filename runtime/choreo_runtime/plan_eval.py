@@ -215,6 +215,8 @@ class LeaderTable:
             kth = np.array([kth[0], kth[0]])
             kkap = np.zeros(2)
         self.path = CubicTable(ks, [(kx, np.cos(kth)), (ky, np.sin(kth)), (kth, kkap)])
+        # The heading channel alone, for the station solve (a third of the gathering).
+        self.heading = CubicTable(ks, [(kth, kkap)])
         # A path whose heading never changes: every slot rule is σ = λ − Δs on it.
         self.straight = bool(np.all(self.path.rows[:, 10:13] == 0.0))
         bounds = np.array(
@@ -276,13 +278,20 @@ class LeaderTable:
 
     def heading_at(self, ops: Any, s: Any) -> Tuple[Any, Any]:
         """(theta, kappa) of `path_at`, without the position."""
-        table = self.path
+        theta, kappa, _ = self.turning_at(ops, s)
+        return theta, kappa
+
+    def turning_at(self, ops: Any, s: Any) -> Tuple[Any, Any, Any]:
+        """(theta, kappa, dkappa/ds) of `path_at`, without the position."""
+        table = self.heading
         sc = ops.clip(s, table.first, table.last)
         r = ops.rows(table, sc)
         h = sc - r[0]
-        theta = r[9] + h * (r[10] + h * (r[11] + h * r[12]))
-        kappa = r[10] + h * (2.0 * r[11] + 3.0 * h * r[12])
-        return theta, ops.where(s == sc, kappa, 0.0)
+        theta = r[1] + h * (r[2] + h * (r[3] + h * r[4]))
+        kappa = r[2] + h * (2.0 * r[3] + 3.0 * h * r[4])
+        dkappa = 2.0 * r[3] + 6.0 * h * r[4]
+        inside = s == sc
+        return theta, ops.where(inside, kappa, 0.0), ops.where(inside, dkappa, 0.0)
 
     def pose_at(self, ops: Any, t: Any) -> Tuple[Any, Any, Any]:
         """The leader's (x, y, theta) at time t."""
@@ -308,15 +317,17 @@ def track_station(
     theta_lam: Any,
     ds: Any,
     d: Any,
+    kappa_lam: Any = 0.0,
 ) -> Any:
     """The station σ of an own-track slot: Φ_d(σ) = Φ_d(λ) − Δs with Φ_d(s) = s − d·θ(s).
 
     `heading_at(s)` gives the path's (theta, kappa) at s (theta unwrapped and constant beyond
-    the ends, kappa 0 there); `theta_lam` is theta at λ. Φ_d increases wherever 1 − κd > 0,
-    so the root is unique there; Newton from σ = λ − Δs, kept inside the bracket that the signs
-    seen so far give (a step that would leave it bisects instead), stops after the first step
-    shorter than `TRACK_TOL_M`. On a straight σ = λ − Δs after one step. The same function
-    inverts Φ_d: with Δs negated it gives the λ at which a slot reaches a given station.
+    the ends, kappa 0 there); `theta_lam`, `kappa_lam` are theta and kappa at λ. Φ_d
+    increases wherever 1 − κd > 0, so the root is unique there; Newton from
+    σ = λ − Δs / (1 − κ(λ)d) (exact on a straight and on an arc that holds both), kept inside
+    the bracket that the signs seen so far give (a step that would leave it bisects instead),
+    stops after the first step shorter than `TRACK_TOL_M`. The same function inverts Φ_d: with
+    Δs negated it gives the λ at which a slot reaches a given station.
     """
     target = lam - d * theta_lam - ds
 
@@ -328,11 +339,14 @@ def track_station(
         slope = 1.0 - d * kappa
         step = f / ops.where(slope > _TRACK_MIN_SLOPE, slope, _TRACK_MIN_SLOPE)
         new = sigma - step
-        new = ops.where((new <= lo) | (new >= hi), lo + 0.5 * (hi - lo), new)
+        # σ itself is one end of the bracket, so a step that leaves it bisects between σ and
+        # the other end; a step lost to rounding (new == σ) is taken, and ends the solve
+        new = ops.where((new < lo) | (new > hi), lo + 0.5 * (hi - lo), new)
         new = ops.where(f == 0.0, sigma, new)
         return (new, lo, hi, target, d), ops.fabs(new - sigma) <= TRACK_TOL_M
 
-    sigma0 = lam - ds
+    rate = 1.0 - d * kappa_lam
+    sigma0 = lam - ds / ops.where(rate > _TRACK_MIN_SLOPE, rate, _TRACK_MIN_SLOPE)
     state = (sigma0, sigma0 - _TRACK_FAR_M, sigma0 + _TRACK_FAR_M, target, d)
     return ops.iterate(update, state, TRACK_MAX_STEPS)[0]
 
@@ -375,6 +389,7 @@ def slot_on_path(
     ops: Any,
     path_at: Callable[[Any], Tuple[Any, Any, Any, Any, Any]],
     heading_at: Callable[[Any], Tuple[Any, Any]],
+    turning_at: Callable[[Any], Tuple[Any, Any, Any]],
     lam: Any,
     offsets: Tuple[Any, Any, Any, Any, Any, Any],
     own_track: bool,
@@ -382,8 +397,9 @@ def slot_on_path(
     """A slot's (x, y, theta, speed per unit λ, dtheta/dλ) at leader arc lengths λ.
 
     `path_at(s)` gives the path's (x, y, theta, kappa, dkappa/ds), `heading_at(s)` its
-    (theta, kappa); `offsets` are (ds, ds1, ds2, d, d1, d2) as `morph_offsets` gives them (the
-    derivatives 0 for a constant offset). `own_track` places the slot by `track_station`
+    (theta, kappa), `turning_at(s)` its (theta, kappa, dkappa/ds); `offsets` are
+    (ds, ds1, ds2, d, d1, d2) as `morph_offsets` gives them (the derivatives 0 for a constant
+    offset). `own_track` places the slot by `track_station`
     (plan version 2), otherwise at σ = λ − Δs (version 1).
     """
     ds, ds1, ds2, d, d1, d2 = offsets
@@ -392,8 +408,8 @@ def slot_on_path(
         g1 = 1.0 - ds1
         g2 = -ds2
     else:
-        _, _, theta_l, kappa_l, dkappa_l = path_at(lam)
-        sigma = track_station(ops, heading_at, lam, theta_l, ds, d)
+        theta_l, kappa_l, dkappa_l = turning_at(lam)
+        sigma = track_station(ops, heading_at, lam, theta_l, ds, d, kappa_l)
         px, py, theta_s, kappa_s, dkappa_s = path_at(sigma)
         # Implicit differentiation of G(σ, λ) = Φ_d(σ) − Φ_d(λ) + Δs = 0 with d, Δs of λ:
         # dσ/dλ = num / den, num = 1 − dκ(λ) − Δs' + d'·(θ(σ) − θ(λ)), den = 1 − dκ(σ).
@@ -462,6 +478,7 @@ class SegmentTable:
             ops,
             lambda s: leader.path_at(ops, s),
             lambda s: leader.heading_at(ops, s),
+            lambda s: leader.turning_at(ops, s),
             s_lead,
             self.offsets_at(ops, s_lead),
             self.own_track,
@@ -475,13 +492,9 @@ class SegmentTable:
         ds, _, _, d, _, _ = self.offsets_at(ops, s_lead)
         if not self.own_track:
             return s_lead - ds
+        theta_l, kappa_l = leader.heading_at(ops, s_lead)
         return track_station(
-            ops,
-            lambda s: leader.heading_at(ops, s),
-            s_lead,
-            leader.heading_at(ops, s_lead)[0],
-            ds,
-            d,
+            ops, lambda s: leader.heading_at(ops, s), s_lead, theta_l, ds, d, kappa_l
         )
 
 
