@@ -339,9 +339,10 @@ def track_station(
         slope = 1.0 - d * kappa
         step = f / ops.where(slope > _TRACK_MIN_SLOPE, slope, _TRACK_MIN_SLOPE)
         new = sigma - step
-        # σ itself is one end of the bracket, so a step that leaves it bisects between σ and
-        # the other end; a step lost to rounding (new == σ) is taken, and ends the solve
-        new = ops.where((new < lo) | (new > hi), lo + 0.5 * (hi - lo), new)
+        # σ itself is one end of the bracket, so a step that would not land inside it bisects
+        # between σ and the other end; a step below the tolerance is taken, and ends the solve
+        outside = (new <= lo) | (new >= hi)
+        new = ops.where(outside & (ops.fabs(step) > TRACK_TOL_M), lo + 0.5 * (hi - lo), new)
         new = ops.where(f == 0.0, sigma, new)
         return (new, lo, hi, target, d), ops.fabs(new - sigma) <= TRACK_TOL_M
 

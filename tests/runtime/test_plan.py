@@ -245,6 +245,42 @@ def test_kappa_range_bounds_the_interpolated_curvature_exactly():
         )
 
 
+def test_the_station_solve_converges_on_s_curves_forwards_and_backwards_in_both_backends():
+    from choreo_runtime.plan_eval import ARRAY, SCALAR, TRACK_MAX_STEPS, LeaderTable, track_station
+
+    # a tight S (radius 0.8 right, then left) and offsets up to 0.7 m on either side
+    pieces = [(1.0, 0.0, 0.0), (0.4, 0.0, -1.25), (0.8, -1.25, -1.25), (0.4, -1.25, 0.0)]
+    pieces += [(0.4, 0.0, 1.25), (0.8, 1.25, 1.25), (0.4, 1.25, 0.0)]
+    samples = np.array(sample_leader(ExactPath(pieces), constant_speed(0.5), 20.0))
+    table = LeaderTable("L0", samples)
+    rng = np.random.default_rng(3)
+    lam = rng.uniform(-1.0, 8.0, 3000)
+    ds = rng.uniform(-2.5, 2.5, 3000)  # negative: Φ_d inverted, as the compiler uses it
+    d = rng.uniform(-0.7, 0.7, 3000)
+    steps = []
+
+    def counted(update, state, limit):
+        def update_counted(*args):
+            steps.append(1)
+            return update(*args)
+
+        return type(ARRAY).iterate(update_counted, state, limit)
+
+    array_ops = copy.copy(ARRAY)
+    array_ops.iterate = counted
+    theta, kappa = table.heading_at(ARRAY, lam)
+    sigma = track_station(array_ops, lambda x: table.heading_at(ARRAY, x), lam, theta, ds, d, kappa)
+    assert len(steps) < TRACK_MAX_STEPS
+    residual = (sigma - d * table.heading_at(ARRAY, sigma)[0]) - (lam - d * theta - ds)
+    assert np.abs(residual).max() < 1e-9
+    for k in range(0, 3000, 97):
+        th, ka = table.heading_at(SCALAR, float(lam[k]))
+        one = track_station(
+            SCALAR, lambda x: table.heading_at(SCALAR, x), float(lam[k]), th, ds[k], d[k], ka
+        )
+        assert one == pytest.approx(sigma[k], abs=1e-12)
+
+
 def random_plan(rng: np.random.Generator, version: int) -> Plan:
     """A random corner (clothoid ramps, arc, either side), a trapezoid drive, and a slot that
     starts behind the path's start, morphs through the corner and holds a new offset."""
