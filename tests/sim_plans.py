@@ -134,7 +134,10 @@ def _finish(content: dict) -> Plan:
 
 
 def _content(leaders, assignments, duration, events=()):
+    # Version 1: the speed profiles here are sized for slots at σ = λ − Δs (the Frenet rule);
+    # under version 2's own-track slots they would not keep every slot within its limits.
     return {
+        "version": 1,
         "duration": duration,
         "robots": {role: dict(SIM2D) for role in assignments},
         "leaders": [{"id": k, "samples": v} for k, v in leaders.items()],

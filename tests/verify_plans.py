@@ -97,7 +97,10 @@ def _formation_event(t: float, line: int, roles: Sequence[str], group: str | Non
 
 
 def _content(robots: dict, leaders: dict, assignments: dict, duration: float, events, spins=None):
+    # Version 1 (slots at σ = λ − Δs), as the routes and speed profiles of tests.sim_plans are
+    # sized for; `version` 2 is what the compiler writes (tests that need it say so).
     content = {
+        "version": 1,
         "duration": duration,
         "robots": robots,
         "leaders": [{"id": k, "samples": v} for k, v in leaders.items()],
