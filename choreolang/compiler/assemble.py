@@ -277,6 +277,10 @@ class Assembler:
             raise self._fail(formation.span, "a robot is unknown or listed twice")
         return {r: (o.behind_m, o.left_m) for r, o in offsets.items()}
 
+    def _anchor(self, leader_id: str) -> float:
+        """The leader's own-track anchor (0 where it has none)."""
+        return float(next(ld for ld in self.leaders if ld["id"] == leader_id).get("anchor", 0.0))
+
     def _new_leader(self, pose: geo.Pose, t: float) -> tuple[str, list[list[float]]]:
         leader_id = f"L{len(self.leaders)}"
         samples = [[t, pose[0], pose[1], pose[2], 0.0, 0.0, 0.0, 0.0]]
@@ -312,7 +316,9 @@ class Assembler:
             "duration": duration,
             "robots": robots,
             "leaders": [
-                {"id": ld["id"], "samples": [list(s) for s in ld["samples"]]} for ld in self.leaders
+                {"id": ld["id"], "samples": [list(s) for s in ld["samples"]]}
+                | ({"anchor": ld["anchor"]} if "anchor" in ld else {})
+                for ld in self.leaders
             ],
             "assignments": {r: list(segs) for r, segs in self.assignments.items()},
             "events": events,
@@ -333,9 +339,11 @@ class Assembler:
             seg = self.assignments[role][-1]
             leader_id = seg["leader"]
             if leader_id not in tables:
-                samples = next(ld["samples"] for ld in self.leaders if ld["id"] == leader_id)
+                leader = next(ld for ld in self.leaders if ld["id"] == leader_id)
                 tables[leader_id] = LeaderTable(
-                    leader_id, np.round(np.array(samples, dtype=float), 9)
+                    leader_id,
+                    np.round(np.array(leader["samples"], dtype=float), 9),
+                    leader.get("anchor", 0.0),
                 )
             table = SegmentTable(
                 seg["t0"],
@@ -492,6 +500,11 @@ class Assembler:
         step: Instruction,
     ) -> _Epoch:
         leader_id, samples = self._new_leader(pose, t)
+        if self.plan_version >= OWN_TRACK_VERSION:
+            # own-track distances count from the formation's front row: it stays abreast on
+            # the path's normal in a turn, and every slot behind keeps its gap to it along its
+            # own track (docs/plan-format.md)
+            self.leaders[-1]["anchor"] = min(target[r][0] for r in roles)
         offsets = {}
         for role in roles:
             a, b = current[role], target[role]
@@ -841,6 +854,7 @@ class Assembler:
         lam1 = path.length_m
         lam = [lam0 + b for b in shaped.boundaries_m]
         spans: dict[str, list[OffsetSpan]] = {r: [] for r in roles}
+        anchor = self._anchor(epoch.leader_id)
         current = dict(epoch.offsets)
         cursor = lam0
         morph_lam: dict[int, tuple[float, float]] = {}
@@ -861,14 +875,14 @@ class Assembler:
             morph_lam[k] = (a, b)
             for role in roles:
                 if a > cursor:
-                    spans[role].append(OffsetSpan(cursor, a, current[role], current[role]))
-                spans[role].append(OffsetSpan(a, b, current[role], morph[0][role]))
+                    spans[role].append(OffsetSpan(cursor, a, current[role], current[role], anchor))
+                spans[role].append(OffsetSpan(a, b, current[role], morph[0][role], anchor))
             current = dict(morph[0])
             cursor = b
         for role in roles:
             if lam1 > cursor or not spans[role]:
                 spans[role].append(
-                    OffsetSpan(cursor, max(lam1, cursor), current[role], current[role])
+                    OffsetSpan(cursor, max(lam1, cursor), current[role], current[role], anchor)
                 )
         caps = []
         for k, step in enumerate(run.movements):

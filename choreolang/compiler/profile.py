@@ -75,6 +75,8 @@ class OffsetSpan:
     lam1_m: float
     offset_from: tuple[float, float]
     offset_to: tuple[float, float]
+    anchor_m: float = 0.0
+    """The leader's own-track anchor (plan version 2, `slot_on_path`)."""
 
     @property
     def morphs(self) -> bool:
@@ -166,9 +168,16 @@ def factors(path: Path, lam: Array, spans: Sequence[OffsetSpan]) -> tuple[Array,
         else:
             ds, d = span.offset_from
             offsets = (ds, 0.0, 0.0, d, 0.0, 0.0)
-        own_track = needs_track_solve(span.offset_from, span.offset_to)
+        own_track = needs_track_solve(span.offset_from, span.offset_to, span.anchor_m)
         _, _, _, v, w = slot_on_path(
-            ARRAY, path.evaluate, path.heading, _turning(path), at, offsets, own_track
+            ARRAY,
+            path.evaluate,
+            path.heading,
+            _turning(path),
+            at,
+            offsets,
+            own_track,
+            span.anchor_m,
         )
         speed[mask] = v
         turn[mask] = w
@@ -177,7 +186,7 @@ def factors(path: Path, lam: Array, spans: Sequence[OffsetSpan]) -> tuple[Array,
 
 def station_of(path: Path, lam: Array, span: OffsetSpan) -> Array:
     """The own-track station σ on `path` of a slot with `span`'s offsets at leader arc lengths
-    `lam` (the plan evaluator's `track_station`)."""
+    `lam` (the plan evaluator's `track_station`, from the span's anchor)."""
     lam = np.asarray(lam, dtype=float)
     if span.morphs:
         ds, _, _, d, _, _ = morph_offsets(
@@ -185,20 +194,23 @@ def station_of(path: Path, lam: Array, span: OffsetSpan) -> Array:
         )
     else:
         ds, d = span.offset_from
-    if not needs_track_solve(span.offset_from, span.offset_to):
+    if not needs_track_solve(span.offset_from, span.offset_to, span.anchor_m):
         return np.asarray(lam - ds)
-    theta, kappa = path.heading(lam)
-    return np.asarray(track_station(ARRAY, path.heading, lam, theta, ds, d, kappa))
+    at = lam - span.anchor_m
+    theta, kappa = path.heading(at)
+    return np.asarray(track_station(ARRAY, path.heading, at, theta, ds - span.anchor_m, d, kappa))
 
 
-def reaching(path: Path, stations: Array, ds: float, d: float) -> Array:
-    """The leader arc lengths at which a constant own-track slot (ds, d) reaches `stations`
-    on the path: Φ_d inverted, `track_station` with −ds."""
+def reaching(path: Path, stations: Array, span: OffsetSpan) -> Array:
+    """The leader arc lengths at which a constant own-track slot (`span`) reaches `stations`
+    on the path: Φ_d inverted, `track_station` with the distance negated."""
     stations = np.asarray(stations, dtype=float)
-    if not needs_track_solve((ds, d), (ds, d)):
+    ds, d = span.offset_from
+    if not needs_track_solve(span.offset_from, span.offset_to, span.anchor_m):
         return stations + ds
+    a = span.anchor_m
     theta, kappa = path.heading(stations)
-    return np.asarray(track_station(ARRAY, path.heading, stations, theta, -ds, d, kappa))
+    return a + np.asarray(track_station(ARRAY, path.heading, stations, theta, a - ds, d, kappa))
 
 
 def _turn_rate_jumps(path: Path, member: Member) -> list[tuple[float, float, float]]:
@@ -219,7 +231,8 @@ def _turn_rate_jumps(path: Path, member: Member) -> list[tuple[float, float, flo
             return float(station_of(path, np.array([lam]), span)[0])
 
         lo_s, hi_s = sigma(span.lam0_m), sigma(span.lam1_m)
-        crossings = knots[(knots > span.lam0_m) & (knots < span.lam1_m)].tolist()
+        behind = knots + span.anchor_m
+        crossings = behind[(behind > span.lam0_m) & (behind < span.lam1_m)].tolist()
         for knot in knots[(knots > lo_s) & (knots < hi_s)].tolist():
             a, b = span.lam0_m, span.lam1_m
             for _ in range(60):  # sigma is increasing wherever the slot drives forward
@@ -240,9 +253,14 @@ _CURVE_ROUNDS = 4
 
 
 def _turn_rate_curves(member: Member) -> bool:
-    """Whether a member's W is not linear per cell: an own-track slot (its station reaches
-    curvature at its own pace, and W carries 1/(1 − κ(σ)d)), a morph's anyway."""
-    return any(needs_track_solve(s.offset_from, s.offset_to) for s in member.spans)
+    """Whether a member's W is not linear per cell: an own-track slot at a constant offset (its
+    station reaches curvature at its own pace, and W carries 1/(1 − κ(σ)d)). Morphs are on a
+    fine grid with nodes where their turn rate steps (`_turn_rate_jumps`), where a parabola
+    through a step would mislead."""
+    return any(
+        not s.morphs and needs_track_solve(s.offset_from, s.offset_to, s.anchor_m)
+        for s in member.spans
+    )
 
 
 def _refine(path: Path, lam: Array, curved: Sequence[Member]) -> Array:
@@ -296,14 +314,16 @@ def _grid(
         for span in m.spans:
             nodes.append(np.array([span.lam0_m, span.lam1_m]))
             if not span.morphs:
-                shifts.add((*span.offset_from, span.lam0_m, span.lam1_m))
+                shifts.add(span)
             else:
                 # a morph's turn rate changes fast near its ends: resolve it finely
                 fine = max(8, math.ceil((span.lam1_m - span.lam0_m) / min(step_m, _MORPH_STEP_M)))
                 nodes.append(np.linspace(span.lam0_m, span.lam1_m, fine + 1))
     exact = [knots[(knots > lam0 + _MIN_CELL_M) & (knots < lam1 - _MIN_CELL_M)]]
-    for ds, d, a, b in sorted(shifts):
-        shifted = reaching(path, knots, ds, d)
+    for span in sorted(shifts, key=repr):
+        a, b = span.lam0_m, span.lam1_m
+        # where its station reaches a knot, and (F = 1 − κ(λ − anchor)·d) where λ − anchor does
+        shifted = np.concatenate([reaching(path, knots, span), knots + span.anchor_m])
         lo, hi = max(a, lam0) + _MIN_CELL_M, min(b, lam1) - _MIN_CELL_M
         exact.append(shifted[(shifted > lo) & (shifted < hi)])
     nodes.append(np.asarray(extra, dtype=float))

@@ -159,9 +159,10 @@ class Plan:
         self._duration_s = content.duration_s
         self._roles = tuple(sorted(content.robots, key=_natural_key))
         self._robots = MappingProxyType({role: content.robots[role] for role in self._roles})
-        self._leader_ids = tuple(leader_id for leader_id, _ in content.leaders)
+        self._leader_ids = tuple(leader_id for leader_id, _, _ in content.leaders)
         self._leaders = {
-            leader_id: LeaderTable(leader_id, samples) for leader_id, samples in content.leaders
+            leader_id: LeaderTable(leader_id, samples, anchor)
+            for leader_id, samples, anchor in content.leaders
         }
         self._assignments = MappingProxyType(
             {role: content.assignments[role] for role in self._roles}
@@ -214,8 +215,9 @@ class Plan:
         1 − κd > 0 (version 2), so that its track runs forward and its station is unique."""
         a = float(table.station_at(SCALAR, table.t0))
         b = float(table.station_at(SCALAR, table.t1))
-        lo = min(a, b, table.s_start)
-        hi = max(a, b, table.s_start + table.travel_m)
+        anchor = table.anchor if table.own_track else 0.0
+        lo = min(a, b, table.s_start - anchor)
+        hi = max(a, b, table.s_start + table.travel_m - anchor)
         k_lo, k_hi = table.leader.kappa_range(lo, hi)
         d_lo = min(table.offset_from[1], table.offset_to[1])
         d_hi = max(table.offset_from[1], table.offset_to[1])

@@ -186,9 +186,12 @@ def _kappa_bounds(row: Tuple[float, ...], a: float, b: float) -> Tuple[float, fl
 class LeaderTable:
     """One leader's interpolants: arc length over time, and its path over arc length."""
 
-    def __init__(self, leader_id: str, samples: np.ndarray) -> None:
+    def __init__(self, leader_id: str, samples: np.ndarray, anchor: float = 0.0) -> None:
         t, x, y, theta, v, _omega, s, kappa = (samples[:, j] for j in range(8))
         self.leader_id = leader_id
+        # Own-track slots measure their distance behind from `anchor` metres of path behind
+        # the leader (plan version 2; see `slot_on_path`).
+        self.anchor = float(anchor)
         theta = np.unwrap(theta)
         if len(t) == 1:
             # A leader with one sample never moves: hold it with a flat second sample.
@@ -352,12 +355,14 @@ def track_station(
     return ops.iterate(update, state, TRACK_MAX_STEPS)[0]
 
 
-def needs_track_solve(offset_from: Tuple[float, float], offset_to: Tuple[float, float]) -> bool:
+def needs_track_solve(
+    offset_from: Tuple[float, float], offset_to: Tuple[float, float], anchor: float = 0.0
+) -> bool:
     """Whether an own-track slot needs `track_station` at all. Both rules agree exactly,
     σ = λ − Δs, for a constant offset on the path itself (d = 0) and for one abreast of the
-    leader (Δs = 0: σ = λ, even at a curve's centre, where a slot turns on the spot); and on
-    a straight path (the caller knows)."""
-    return offset_from != offset_to or (offset_from[0] != 0.0 and offset_from[1] != 0.0)
+    anchor (Δs = anchor: σ = λ − anchor, even at a curve's centre, where a slot turns on the
+    spot); and on a straight path (the caller knows)."""
+    return offset_from != offset_to or (offset_from[0] != anchor and offset_from[1] != 0.0)
 
 
 def morph_offsets(
@@ -394,6 +399,7 @@ def slot_on_path(
     lam: Any,
     offsets: Tuple[Any, Any, Any, Any, Any, Any],
     own_track: bool,
+    anchor: float = 0.0,
 ) -> Tuple[Any, Any, Any, Any, Any]:
     """A slot's (x, y, theta, speed per unit λ, dtheta/dλ) at leader arc lengths λ.
 
@@ -401,7 +407,8 @@ def slot_on_path(
     (theta, kappa), `turning_at(s)` its (theta, kappa, dkappa/ds); `offsets` are
     (ds, ds1, ds2, d, d1, d2) as `morph_offsets` gives them (the derivatives 0 for a constant
     offset). `own_track` places the slot by `track_station`
-    (plan version 2), otherwise at σ = λ − Δs (version 1).
+    (plan version 2) Δs − anchor behind the path point `anchor` behind the leader, along its
+    own track: Φ_d(σ) = Φ_d(λ − anchor) − (Δs − anchor); otherwise at σ = λ − Δs (version 1).
     """
     ds, ds1, ds2, d, d1, d2 = offsets
     if not own_track:
@@ -409,6 +416,9 @@ def slot_on_path(
         g1 = 1.0 - ds1
         g2 = -ds2
     else:
+        # everything as seen from the anchor: λ − anchor, Δs − anchor (derivatives alike)
+        lam = lam - anchor
+        ds = ds - anchor
         theta_l, kappa_l, dkappa_l = turning_at(lam)
         sigma = track_station(ops, heading_at, lam, theta_l, ds, d, kappa_l)
         px, py, theta_s, kappa_s, dkappa_s = path_at(sigma)
@@ -449,8 +459,11 @@ class SegmentTable:
         self.dds = offset_to[0] - offset_from[0]
         self.dd = offset_to[1] - offset_from[1]
         self.morphs = offset_from != offset_to
+        self.anchor = leader.anchor
         self.own_track = (
-            own_track and not leader.straight and needs_track_solve(offset_from, offset_to)
+            own_track
+            and not leader.straight
+            and needs_track_solve(offset_from, offset_to, self.anchor)
         )
         self.s_start = float(leader.s_at(SCALAR, t0)[0])
         self.travel_m = float(leader.s_at(SCALAR, t1)[0]) - self.s_start
@@ -483,6 +496,7 @@ class SegmentTable:
             s_lead,
             self.offsets_at(ops, s_lead),
             self.own_track,
+            self.anchor,
         )
         return x, y, theta + self.theta_shift, sdot * v_per_s, sdot * w_per_s
 
@@ -493,9 +507,10 @@ class SegmentTable:
         ds, _, _, d, _, _ = self.offsets_at(ops, s_lead)
         if not self.own_track:
             return s_lead - ds
-        theta_l, kappa_l = leader.heading_at(ops, s_lead)
+        lam = s_lead - self.anchor
+        theta_l, kappa_l = leader.heading_at(ops, lam)
         return track_station(
-            ops, lambda s: leader.heading_at(ops, s), s_lead, theta_l, ds, d, kappa_l
+            ops, lambda s: leader.heading_at(ops, s), lam, theta_l, ds - self.anchor, d, kappa_l
         )
 
 

@@ -44,6 +44,9 @@ TOP_REQUIRED = (
 TOP_OPTIONAL = ("spins", "meta")
 ROBOT_KEYS = ("model", "length", "width", "v_max", "w_max", "a_max", "alpha_max", "start")
 LEADER_KEYS = ("id", "samples")
+LEADER_OPTIONAL = ("anchor",)
+"""Version 2: `anchor`, the distance behind the leader (m) from which its slots' distances
+along their own tracks are measured (default 0)."""
 SEGMENT_KEYS = ("t0", "t1", "leader", "offset_from", "offset_to")
 TURN_KEYS = ("t0", "t1", "angle")
 EVENT_REQUIRED = ("t", "kind", "line", "roles")
@@ -210,7 +213,7 @@ class ValidatedPlan:
     def __init__(self) -> None:
         self.duration_s = 0.0
         self.robots: Dict[str, RobotSpec] = {}
-        self.leaders: List[Tuple[str, np.ndarray]] = []
+        self.leaders: List[Tuple[str, np.ndarray, float]] = []
         self.assignments: Dict[str, Tuple[Segment, ...]] = {}
         self.spins: Dict[str, Tuple[Turn, ...]] = {}
         self.events: Tuple[Event, ...] = ()
@@ -222,8 +225,8 @@ def validate_structure(doc: Dict[str, Any]) -> ValidatedPlan:
     out = ValidatedPlan()
     out.duration_s = expect_number(doc["duration"], "duration", minimum=0.0)
     out.robots = _robots(doc["robots"])
-    out.leaders = _leaders(doc["leaders"], out.duration_s)
-    leader_ids = [leader_id for leader_id, _ in out.leaders]
+    out.leaders = _leaders(doc["leaders"], out.duration_s, int(doc["version"]))
+    leader_ids = [leader_id for leader_id, _, _ in out.leaders]
     out.assignments = _assignments(doc["assignments"], out.robots, leader_ids, out.duration_s)
     out.spins = _spins(doc.get("spins", {}), out.robots, out.duration_s)
     out.events = _events(doc["events"], out.robots, out.duration_s)
@@ -274,13 +277,13 @@ def _robots(value: Any) -> Dict[str, RobotSpec]:
     return robots
 
 
-def _leaders(value: Any, duration_s: float) -> List[Tuple[str, np.ndarray]]:
+def _leaders(value: Any, duration_s: float, version: int) -> List[Tuple[str, np.ndarray, float]]:
     items = expect_array(value, "leaders", min_len=1)
-    leaders: List[Tuple[str, np.ndarray]] = []
+    leaders: List[Tuple[str, np.ndarray, float]] = []
     seen = set()
     for i, item in enumerate(items):
         path = child_path("leaders", i)
-        expect_object(item, path, LEADER_KEYS)
+        expect_object(item, path, LEADER_KEYS, LEADER_OPTIONAL if version >= 2 else ())
         leader_id = expect_string(item["id"], child_path(path, "id"))
         if leader_id in seen:
             raise _fail(child_path(path, "id"), "duplicate leader id {!r}".format(leader_id))
@@ -288,7 +291,10 @@ def _leaders(value: Any, duration_s: float) -> List[Tuple[str, np.ndarray]]:
         samples = _samples(item["samples"], child_path(path, "samples"), duration_s)
         if i == 0:
             _check_origin(samples, child_path(child_path(path, "samples"), 0))
-        leaders.append((leader_id, samples))
+        anchor = 0.0
+        if "anchor" in item:
+            anchor = expect_number(item["anchor"], child_path(path, "anchor"))
+        leaders.append((leader_id, samples, anchor))
     return leaders
 
 
