@@ -20,6 +20,7 @@ from choreolang.diagnostics import Severity
 from choreolang.verify import DEFAULT_MARGIN_M, VerifyError, VerifyResult, verify_plan
 from choreolang.verify.report import write_report
 from choreolang.world import load_world, parse_world
+from tests.compiler_support import EXAMPLES
 from tests.runtime.plan_fixtures import (
     SIM2D,
     constant_speed,
@@ -384,3 +385,33 @@ def test_report_writes_plots_and_the_same_data_as_json(tmp_path: Path) -> None:
     assert set(data["paths"]["robots"]) == {"R1", "R2"}
     assert [row["role"] for row in data["feasibility"]] == ["R1", "R2"]
     assert "| R1 | sim2d |" in (tmp_path / "report" / "report.md").read_text()
+
+
+def test_listing_6_3_compiled_with_real_models_keeps_its_inner_column_apart_on_the_circle() -> None:
+    """Issue #5: compiled (plan version 2, own-track slots) the husky/tradr Listing 6.3 keeps
+    R2 and R4 1.2 m apart along their common track through `circle -3 270`; the Frenet rule
+    (version 1, the hand-built plan above) brought them within 0.05 m there."""
+    from choreolang.compiler import compile_text
+
+    text = (EXAMPLES / "thesis-6.3.choreo").read_text("utf-8")
+    text = text.replace("robots R1 R2 R3 R4", "robots R1:husky R2:husky R3:tradr R4:tradr")
+    result = compile_text("thesis-6.3.choreo", text)
+    assert result.plan is not None, result.diagnostics
+    plan = load_plan(result.plan)
+    assert plan.version == 2
+    (circle,) = [e for e in plan.events if e.kind == "circle"]
+    assert circle.t_end_s - circle.t_s > 20.0
+    found = verify_plan(plan).conflicts
+    on_circle = [
+        c
+        for c in found
+        if {c.robot_a, c.robot_b} == {"R2", "R4"}
+        and c.t_end_s > circle.t_s
+        and c.t_start_s < circle.t_end_s
+    ]
+    assert on_circle == []
+    # and it is the circle's doing: R2 and R4 do drive it, on the inside
+    ts = np.linspace(circle.t_s + 5.0, circle.t_end_s - 5.0, 50)
+    inner = plan.slot_twists("R2", ts)[:, 0]
+    outer = plan.slot_twists("R1", ts)[:, 0]
+    assert (inner < outer).all()

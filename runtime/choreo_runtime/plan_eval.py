@@ -171,6 +171,15 @@ def _monotone_slopes(t: np.ndarray, s: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.clip(v, 0.0, limit)
 
 
+def _turning(r: Any, j: int, h: Any) -> Tuple[Any, Any, Any]:
+    """theta, its slope kappa and kappa's slope from the heading cubic whose coefficients are
+    r[j..j+3], at h past the interval's knot."""
+    theta = r[j] + h * (r[j + 1] + h * (r[j + 2] + h * r[j + 3]))
+    kappa = r[j + 1] + h * (2.0 * r[j + 2] + 3.0 * h * r[j + 3])
+    dkappa = 2.0 * r[j + 2] + 6.0 * h * r[j + 3]
+    return theta, kappa, dkappa
+
+
 def _kappa_bounds(row: Tuple[float, ...], a: float, b: float) -> Tuple[float, float, float]:
     """Curvature of a path table row at arc lengths a and b and at its extremum between them
     (a repeated where there is none): κ is the quadratic c1 + 2·c2·h + 3·c3·h²."""
@@ -251,9 +260,7 @@ class LeaderTable:
         sc = ops.clip(s, table.first, table.last)
         r = ops.rows(table, sc)
         h = sc - r[0]
-        theta = r[9] + h * (r[10] + h * (r[11] + h * r[12]))
-        kappa = r[10] + h * (2.0 * r[11] + 3.0 * h * r[12])
-        dkappa = 2.0 * r[11] + 6.0 * h * r[12]
+        theta, kappa, dkappa = _turning(r, 9, h)
         beyond = s - sc
         x = r[1] + h * (r[2] + h * (r[3] + h * r[4])) + beyond * ops.cos(theta)
         y = r[5] + h * (r[6] + h * (r[7] + h * r[8])) + beyond * ops.sin(theta)
@@ -289,10 +296,7 @@ class LeaderTable:
         table = self.heading
         sc = ops.clip(s, table.first, table.last)
         r = ops.rows(table, sc)
-        h = sc - r[0]
-        theta = r[1] + h * (r[2] + h * (r[3] + h * r[4]))
-        kappa = r[2] + h * (2.0 * r[3] + 3.0 * h * r[4])
-        dkappa = 2.0 * r[3] + 6.0 * h * r[4]
+        theta, kappa, dkappa = _turning(r, 1, sc - r[0])
         inside = s == sc
         return theta, ops.where(inside, kappa, 0.0), ops.where(inside, dkappa, 0.0)
 

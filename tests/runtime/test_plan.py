@@ -281,6 +281,29 @@ def test_the_station_solve_converges_on_s_curves_forwards_and_backwards_in_both_
         assert one == pytest.approx(sigma[k], abs=1e-12)
 
 
+def test_an_anchored_row_stays_abreast_and_the_row_behind_keeps_its_gap_to_it():
+    # leader anchored 0.5 m behind: the row at ds = 0.5 is on the path's normal (the Frenet
+    # point), the row at ds = 1.7 is 1.2 m behind it along each robot's own circle
+    radius, v = 2.0, 0.5
+    offsets = {"F1": (0.5, 0.5), "F2": (0.5, -0.5), "B1": (1.7, 0.5), "B2": (1.7, -0.5)}
+    content = single_leader_content(arc(radius), constant_speed(v), 20.0, offsets)
+    content["leaders"][0]["anchor"] = 0.5
+    plan = build(content)
+    for t in np.linspace(12.0, 20.0, 5):
+        station = v * t - 0.5
+        for role, d in (("F1", 0.5), ("F2", -0.5)):
+            x, y, theta = plan.slot_pose(role, t)
+            assert theta == pytest.approx(station / radius, abs=1e-6)
+            assert (x, y) == pytest.approx(
+                (-(radius - d) * math.sin(-theta), radius - (radius - d) * math.cos(theta)),
+                abs=1e-6,
+            )
+            _, _, btheta = plan.slot_pose("B" + role[1], t)
+            assert (theta - btheta) * (radius - d) == pytest.approx(1.2, abs=1e-6)
+    with pytest.raises(PlanError, match=r"^leaders\[0\]: unknown key 'anchor'"):
+        seal_plan(frenet(copy.deepcopy(content)))
+
+
 def random_plan(rng: np.random.Generator, version: int) -> Plan:
     """A random corner (clothoid ramps, arc, either side), a trapezoid drive, and a slot that
     starts behind the path's start, morphs through the corner and holds a new offset."""
@@ -1034,7 +1057,10 @@ def test_the_schema_describes_the_same_keys_as_the_validator():
         set(plan_validate.TOP_REQUIRED),
     )
     assert keys(defs["robot"]) == (set(plan_validate.ROBOT_KEYS), set(plan_validate.ROBOT_KEYS))
-    assert keys(defs["leader"]) == (set(plan_validate.LEADER_KEYS), set(plan_validate.LEADER_KEYS))
+    assert keys(defs["leader"]) == (
+        set(plan_validate.LEADER_KEYS + plan_validate.LEADER_OPTIONAL),
+        set(plan_validate.LEADER_KEYS),
+    )
     assert keys(defs["segment"]) == (
         set(plan_validate.SEGMENT_KEYS),
         set(plan_validate.SEGMENT_KEYS),
