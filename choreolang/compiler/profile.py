@@ -3,15 +3,16 @@
 A slot at lateral offset d follows the leader's path at v = ṡ·F(λ) and ω = ṡ·W(λ), where ṡ is
 the leader's speed and F, W depend only on the geometry at the leader's arc length λ. Slots
 keep their distance behind along their own track (plan version 2, `track_station`): the slot
-sits at the station σ with Φ_d(σ) = Φ_d(λ) − Δs, Φ_d(s) = s − d·θ(s), so on a constant offset
-F = 1 − κ(λ)·d and W = κ(σ)·(1 − κ(λ)d)/(1 − κ(σ)d); during a formation change the morph's
-terms join in — `slot_on_path` of the plan evaluator computes both. Its accelerations are then
+sits at the station σ with Φ_d(σ) = Φ_d(λ − a) − (Δs − a), Φ_d(s) = s − d·θ(s), a the leader's
+anchor (its front row), so on a constant offset F = 1 − κ(λ − a)·d and
+W = κ(σ)·(1 − κ(λ − a)d)/(1 − κ(σ)d); during a formation change the morph's terms join in —
+`slot_on_path` of the plan evaluator computes both. Its accelerations are then
 
     a = s̈·F + ṡ²·F'        α = s̈·W + ṡ²·W'        (F', W' = d/dλ)
 
 so with u = ṡ² every limit is linear in (u, s̈). On a grid of leader arc lengths with s̈
 constant per cell (u linear), F is linear per cell wherever the grid has a node at every
-curvature knot, and W is smooth per cell wherever it also has one at every λ at which a member
+curvature knot (shifted by a), and W is smooth per cell wherever it also has one at every λ at which a member
 reaches a knot with its station (Φ_d inverted: `reaching`); between nodes W is close to linear
 on the grid's few centimetres, and the 100 Hz verify-and-slow loop (compiler/__init__.py) catches
 what is not. A backward pass (how fast may the leader be here and still stop in time) and a
