@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 from choreo_runtime import turn_duration_s
+from choreo_runtime.plan import OWN_TRACK_VERSION, PLAN_VERSION
 from choreo_runtime.plan_eval import SCALAR, LeaderTable, SegmentTable
 
 from choreolang import codes
@@ -170,6 +171,10 @@ class Assembler:
         self.program = program
         self.show = show
         self.leader_mode = leader
+        # The smooth leader's slots keep their row gaps along their own tracks (plan version
+        # 2); the thesis leader reproduces the thesis, whose slots sit at σ = λ − Δs on the
+        # leader's path (version 1, the Frenet frame of §5.3).
+        self.plan_version = PLAN_VERSION if leader == "smooth" else 1
         self.slowdowns = slowdowns
         self.roles = sorted(program.roles, key=natural_key)
         self.models: dict[str, RobotModel] = {}
@@ -272,6 +277,10 @@ class Assembler:
             raise self._fail(formation.span, "a robot is unknown or listed twice")
         return {r: (o.behind_m, o.left_m) for r, o in offsets.items()}
 
+    def _anchor(self, leader_id: str) -> float:
+        """The leader's own-track anchor (0 where it has none)."""
+        return float(next(ld for ld in self.leaders if ld["id"] == leader_id).get("anchor", 0.0))
+
     def _new_leader(self, pose: geo.Pose, t: float) -> tuple[str, list[list[float]]]:
         leader_id = f"L{len(self.leaders)}"
         samples = [[t, pose[0], pose[1], pose[2], 0.0, 0.0, 0.0, 0.0]]
@@ -307,11 +316,14 @@ class Assembler:
             "duration": duration,
             "robots": robots,
             "leaders": [
-                {"id": ld["id"], "samples": [list(s) for s in ld["samples"]]} for ld in self.leaders
+                {"id": ld["id"], "samples": [list(s) for s in ld["samples"]]}
+                | ({"anchor": ld["anchor"]} if "anchor" in ld else {})
+                for ld in self.leaders
             ],
             "assignments": {r: list(segs) for r, segs in self.assignments.items()},
             "events": events,
             "meta": {"leader": self.leader_mode},
+            "version": self.plan_version,
         }
         spins = {r: turns for r, turns in self.spins.items() if turns}
         if spins:
@@ -327,9 +339,11 @@ class Assembler:
             seg = self.assignments[role][-1]
             leader_id = seg["leader"]
             if leader_id not in tables:
-                samples = next(ld["samples"] for ld in self.leaders if ld["id"] == leader_id)
+                leader = next(ld for ld in self.leaders if ld["id"] == leader_id)
                 tables[leader_id] = LeaderTable(
-                    leader_id, np.round(np.array(samples, dtype=float), 9)
+                    leader_id,
+                    np.round(np.array(leader["samples"], dtype=float), 9),
+                    leader.get("anchor", 0.0),
                 )
             table = SegmentTable(
                 seg["t0"],
@@ -337,6 +351,7 @@ class Assembler:
                 tables[leader_id],
                 tuple(seg["offset_from"]),
                 tuple(seg["offset_to"]),
+                own_track=self.plan_version >= OWN_TRACK_VERSION,
             )
             x, y, theta, _, _ = table.state_at(SCALAR, min(max(t, seg["t0"]), seg["t1"]), 0.0)
             out[role] = Standing(float(x), float(y), float(theta))
@@ -485,6 +500,11 @@ class Assembler:
         step: Instruction,
     ) -> _Epoch:
         leader_id, samples = self._new_leader(pose, t)
+        if self.plan_version >= OWN_TRACK_VERSION:
+            # own-track distances count from the formation's front row: it stays abreast on
+            # the path's normal in a turn, and every slot behind keeps its gap to it along its
+            # own track (docs/plan-format.md)
+            self.leaders[-1]["anchor"] = min(target[r][0] for r in roles)
         offsets = {}
         for role in roles:
             a, b = current[role], target[role]
@@ -834,6 +854,7 @@ class Assembler:
         lam1 = path.length_m
         lam = [lam0 + b for b in shaped.boundaries_m]
         spans: dict[str, list[OffsetSpan]] = {r: [] for r in roles}
+        anchor = self._anchor(epoch.leader_id)
         current = dict(epoch.offsets)
         cursor = lam0
         morph_lam: dict[int, tuple[float, float]] = {}
@@ -854,14 +875,14 @@ class Assembler:
             morph_lam[k] = (a, b)
             for role in roles:
                 if a > cursor:
-                    spans[role].append(OffsetSpan(cursor, a, current[role], current[role]))
-                spans[role].append(OffsetSpan(a, b, current[role], morph[0][role]))
+                    spans[role].append(OffsetSpan(cursor, a, current[role], current[role], anchor))
+                spans[role].append(OffsetSpan(a, b, current[role], morph[0][role], anchor))
             current = dict(morph[0])
             cursor = b
         for role in roles:
             if lam1 > cursor or not spans[role]:
                 spans[role].append(
-                    OffsetSpan(cursor, max(lam1, cursor), current[role], current[role])
+                    OffsetSpan(cursor, max(lam1, cursor), current[role], current[role], anchor)
                 )
         caps = []
         for k, step in enumerate(run.movements):

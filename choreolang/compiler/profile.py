@@ -1,33 +1,46 @@
 """The smooth leader's speed profile: as fast as every member's own slot allows, no faster.
 
 A slot at lateral offset d follows the leader's path at v = ṡ·F(λ) and ω = ṡ·W(λ), where ṡ is
-the leader's speed and F, W depend only on the geometry at the leader's arc length λ (on a
-constant offset F = 1 − κ(λ − Δs)·d and W = κ(λ − Δs); during a formation change the morph's
-terms join in — `frenet_slot` of the plan evaluator computes both). Its accelerations are then
+the leader's speed and F, W depend only on the geometry at the leader's arc length λ. Slots
+keep their distance behind along their own track (plan version 2, `track_station`): the slot
+sits at the station σ with Φ_d(σ) = Φ_d(λ − a) − (Δs − a), Φ_d(s) = s − d·θ(s), a the leader's
+anchor (its front row), so on a constant offset F = 1 − κ(λ − a)·d and
+W = κ(σ)·(1 − κ(λ − a)d)/(1 − κ(σ)d); during a formation change the morph's terms join in —
+`slot_on_path` of the plan evaluator computes both. Its accelerations are then
 
     a = s̈·F + ṡ²·F'        α = s̈·W + ṡ²·W'        (F', W' = d/dλ)
 
 so with u = ṡ² every limit is linear in (u, s̈). On a grid of leader arc lengths with s̈
-constant per cell (u linear), F and W are linear per cell wherever the grid has a node at every
-curvature knot as each member sees it (knot + Δs), so checking the limits at both ends of a
-cell checks them on the whole cell. A backward pass (how fast may the leader be here and still
-stop in time) and a forward pass (how fast can it get here) give the time-optimal profile
-within every member's v_max (capped by the cruise speed), ω_max, a_max and alpha_max, and the
-leader's own cruise speed and π/2 rad/s.
+constant per cell (u linear), F is linear per cell wherever the grid has a node at every
+curvature knot (shifted by a), and W is smooth per cell wherever it also has one at every λ at which a member
+reaches a knot with its station (Φ_d inverted: `reaching`); between nodes W is close to linear
+on the grid's few centimetres, and the 100 Hz verify-and-slow loop (compiler/__init__.py) catches
+what is not. A backward pass (how fast may the leader be here and still stop in time) and a
+forward pass (how fast can it get here) give the time-optimal profile within every member's v_max
+(capped by the cruise speed), ω_max, a_max and alpha_max, and the leader's own cruise speed and
+π/2 rad/s.
 
 Members that share Δs, limits and a constant offset constrain only through their extreme d
-(F is linear in d), so a 32 × 32 grid costs 32 × 2 members, not 1,024.
+(F is linear in d; W lies between the extremes' wherever the stations of a column's members
+see the same curvature, and the verification checks the extremes at 100 Hz), so a 32 × 32 grid
+costs 32 × 2 members, not 1,024.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from choreo_runtime.plan_eval import ARRAY, frenet_slot, smooth_profile
+from choreo_runtime.plan_eval import (
+    ARRAY,
+    morph_offsets,
+    needs_track_solve,
+    slot_on_path,
+    track_station,
+)
 
 from choreolang.compiler.paths import Array, Path
 
@@ -63,6 +76,8 @@ class OffsetSpan:
     lam1_m: float
     offset_from: tuple[float, float]
     offset_to: tuple[float, float]
+    anchor_m: float = 0.0
+    """The leader's own-track anchor (plan version 2, `slot_on_path`)."""
 
     @property
     def morphs(self) -> bool:
@@ -124,8 +139,17 @@ class Profile:
         return float(self.t_s[j] + 2.0 * x / (math.sqrt(u0) + math.sqrt(max(ux, 0.0))))
 
 
+def _turning(path: Path) -> Callable[[Array], tuple[Array, Array, Array]]:
+    def turning_at(s: Array) -> tuple[Array, Array, Array]:
+        _, _, theta, kappa, dkappa = path.evaluate(s)
+        return theta, kappa, dkappa
+
+    return turning_at
+
+
 def factors(path: Path, lam: Array, spans: Sequence[OffsetSpan]) -> tuple[Array, ...]:
-    """(F, W): a slot's speed and turn rate per unit of leader speed at leader arc lengths."""
+    """(F, W): a slot's speed and turn rate per unit of leader speed at leader arc lengths
+    (the plan evaluator's own-track slot, `slot_on_path`, on the compiler's exact path)."""
     speed = np.zeros_like(lam)
     turn = np.zeros_like(lam)
     for span in spans:
@@ -133,33 +157,67 @@ def factors(path: Path, lam: Array, spans: Sequence[OffsetSpan]) -> tuple[Array,
         if not mask.any():
             continue
         at = lam[mask]
-        ds0, d0 = span.offset_from
-        dds, dd = span.offset_to[0] - ds0, span.offset_to[1] - d0
         if span.morphs:
-            travel = span.lam1_m - span.lam0_m
-            u = np.clip((at - span.lam0_m) / travel, 0.0, 1.0)
-            sig, dsig, ddsig = smooth_profile(u)
-            ds, d = ds0 + dds * sig, d0 + dd * sig
-            g1, g2 = 1.0 - dds * dsig / travel, -dds * ddsig / travel**2
-            d1, d2 = dd * dsig / travel, dd * ddsig / travel**2
-        else:
-            ds, d = np.full_like(at, ds0), np.full_like(at, d0)
-            g1, g2, d1, d2 = (
-                np.ones_like(at),
-                np.zeros_like(at),
-                np.zeros_like(at),
-                np.zeros_like(at),
+            offsets = morph_offsets(
+                ARRAY,
+                at,
+                span.lam0_m,
+                span.lam1_m - span.lam0_m,
+                span.offset_from,
+                span.offset_to,
             )
-        px, py, th, kappa, dkappa = path.evaluate(at - ds)
-        _, _, _, v, w = frenet_slot(ARRAY, px, py, th, kappa, dkappa, d, g1, g2, d1, d2)
+        else:
+            ds, d = span.offset_from
+            offsets = (ds, 0.0, 0.0, d, 0.0, 0.0)
+        own_track = needs_track_solve(span.offset_from, span.offset_to, span.anchor_m)
+        _, _, _, v, w = slot_on_path(
+            ARRAY,
+            path.evaluate,
+            path.heading,
+            _turning(path),
+            at,
+            offsets,
+            own_track,
+            span.anchor_m,
+        )
         speed[mask] = v
         turn[mask] = w
     return speed, turn
 
 
+def station_of(path: Path, lam: Array, span: OffsetSpan) -> Array:
+    """The own-track station σ on `path` of a slot with `span`'s offsets at leader arc lengths
+    `lam` (the plan evaluator's `track_station`, from the span's anchor)."""
+    lam = np.asarray(lam, dtype=float)
+    if span.morphs:
+        ds, _, _, d, _, _ = morph_offsets(
+            ARRAY, lam, span.lam0_m, span.lam1_m - span.lam0_m, span.offset_from, span.offset_to
+        )
+    else:
+        ds, d = span.offset_from
+    if not needs_track_solve(span.offset_from, span.offset_to, span.anchor_m):
+        return np.asarray(lam - ds)
+    at = lam - span.anchor_m
+    theta, kappa = path.heading(at)
+    return np.asarray(track_station(ARRAY, path.heading, at, theta, ds - span.anchor_m, d, kappa))
+
+
+def reaching(path: Path, stations: Array, span: OffsetSpan) -> Array:
+    """The leader arc lengths at which a constant own-track slot (`span`) reaches `stations`
+    on the path: Φ_d inverted, `track_station` with the distance negated."""
+    stations = np.asarray(stations, dtype=float)
+    ds, d = span.offset_from
+    if not needs_track_solve(span.offset_from, span.offset_to, span.anchor_m):
+        return stations + ds
+    a = span.anchor_m
+    theta, kappa = path.heading(stations)
+    return a + np.asarray(track_station(ARRAY, path.heading, stations, theta, a - ds, d, kappa))
+
+
 def _turn_rate_jumps(path: Path, member: Member) -> list[tuple[float, float, float]]:
-    """(leader arc length, size of the step in W, alpha limit) wherever a morphing slot
-    passes a path knot at which dκ/ds changes: its turn rate steps there (see `factors`)."""
+    """(leader arc length, size of the step in W, alpha limit) wherever a morphing slot's
+    station or its leader passes a path knot at which dκ/ds changes: its turn rate may step
+    there (see `factors`; the step is 0 where it only kinks, and the node is still wanted)."""
     out: list[tuple[float, float, float]] = []
     if not path.pieces:
         return out
@@ -171,23 +229,73 @@ def _turn_rate_jumps(path: Path, member: Member) -> list[tuple[float, float, flo
             continue
 
         def sigma(lam: float, span: OffsetSpan = span) -> float:
-            travel = span.lam1_m - span.lam0_m
-            u = min(max((lam - span.lam0_m) / travel, 0.0), 1.0)
-            ds0, dds = span.offset_from[0], span.offset_to[0] - span.offset_from[0]
-            return lam - (ds0 + dds * float(smooth_profile(u)[0]))
+            return float(station_of(path, np.array([lam]), span)[0])
 
         lo_s, hi_s = sigma(span.lam0_m), sigma(span.lam1_m)
+        behind = knots + span.anchor_m
+        crossings = behind[(behind > span.lam0_m) & (behind < span.lam1_m)].tolist()
         for knot in knots[(knots > lo_s) & (knots < hi_s)].tolist():
             a, b = span.lam0_m, span.lam1_m
             for _ in range(60):  # sigma is increasing wherever the slot drives forward
                 mid = (a + b) / 2
                 a, b = (mid, b) if sigma(mid) < knot else (a, mid)
-            at = (a + b) / 2
+            crossings.append((a + b) / 2)
+        for at in crossings:
             _, w = factors(path, np.array([at - 1e-6, at + 1e-6]), [span])
-            step = abs(float(w[1] - w[0]))
-            if step > 1e-6:
-                out.append((at, step, member.limits.alpha_rad_s2))
+            out.append((at, abs(float(w[1] - w[0])), member.limits.alpha_rad_s2))
     return out
+
+
+_CURVE_SPLIT = 0.25
+"""A cell of a member whose turn rate curves (`_turn_rate_curves`) is halved while its turn
+rate at the middle is more than this share of the rise across it off the straight line (the
+parabola's end slopes then differ from the secant by at most this share)."""
+_CURVE_ROUNDS = 4
+
+
+def _turn_rate_curves(member: Member) -> bool:
+    """Whether a member's W is not linear per cell: an own-track slot at a constant offset (its
+    station reaches curvature at its own pace, and W carries 1/(1 − κ(σ)d)). Morphs are on a
+    fine grid with nodes where their turn rate steps (`_turn_rate_jumps`), where a parabola
+    through a step would mislead."""
+    return any(
+        not s.morphs and needs_track_solve(s.offset_from, s.offset_to, s.anchor_m)
+        for s in member.spans
+    )
+
+
+def _refine(path: Path, lam: Array, curved: Sequence[Member]) -> Array:
+    """`lam` with the cells halved where a curved member's turn rate bends (see _CURVE_SPLIT);
+    after the first round only the halves of split cells are looked at again."""
+    if not curved:
+        return lam
+    values = [factors(path, lam, m.spans)[1] for m in curved]
+    candidates = np.ones(len(lam) - 1, dtype=bool)
+    for _ in range(_CURVE_ROUNDS):
+        idx = np.nonzero(candidates & (np.diff(lam) > 2.0 * _MIN_CELL_M))[0]
+        if not len(idx):
+            break
+        mid = 0.5 * (lam[idx] + lam[idx + 1])
+        split = np.zeros(len(idx), dtype=bool)
+        middles = []
+        for member, turn in zip(curved, values, strict=True):
+            middle = factors(path, mid, member.spans)[1]
+            bend = np.abs(middle - 0.5 * (turn[idx] + turn[idx + 1]))
+            split |= 4.0 * bend > _CURVE_SPLIT * np.abs(turn[idx + 1] - turn[idx]) + 1e-9
+            middles.append(middle)
+        if not split.any():
+            break
+        order = np.argsort(np.concatenate([lam, mid[split]]), kind="stable")
+        lam = np.concatenate([lam, mid[split]])[order]
+        values = [
+            np.concatenate([turn, middle[split]])[order]
+            for turn, middle in zip(values, middles, strict=True)
+        ]
+        new = np.concatenate(
+            [np.zeros(len(order) - int(split.sum()), bool), np.ones(int(split.sum()), bool)]
+        )[order]
+        candidates = new[:-1] | new[1:]
+    return lam
 
 
 def _grid(
@@ -207,14 +315,16 @@ def _grid(
         for span in m.spans:
             nodes.append(np.array([span.lam0_m, span.lam1_m]))
             if not span.morphs:
-                shifts.add((span.offset_from[0], span.lam0_m, span.lam1_m))
+                shifts.add(span)
             else:
                 # a morph's turn rate changes fast near its ends: resolve it finely
                 fine = max(8, math.ceil((span.lam1_m - span.lam0_m) / min(step_m, _MORPH_STEP_M)))
                 nodes.append(np.linspace(span.lam0_m, span.lam1_m, fine + 1))
     exact = [knots[(knots > lam0 + _MIN_CELL_M) & (knots < lam1 - _MIN_CELL_M)]]
-    for ds, a, b in sorted(shifts):
-        shifted = knots + ds
+    for span in sorted(shifts, key=repr):
+        a, b = span.lam0_m, span.lam1_m
+        # where its station reaches a knot, and (F = 1 − κ(λ − anchor)·d) where λ − anchor does
+        shifted = np.concatenate([reaching(path, knots, span), knots + span.anchor_m])
         lo, hi = max(a, lam0) + _MIN_CELL_M, min(b, lam1) - _MIN_CELL_M
         exact.append(shifted[(shifted > lo) & (shifted < hi)])
     nodes.append(np.asarray(extra, dtype=float))
@@ -262,9 +372,13 @@ def speed_profile(
     """
     extra = [c.lam0_m for c in leader_caps] + [c.lam1_m for c in leader_caps]
     extra += [w[0] for w in slowdowns] + [w[1] for w in slowdowns]
-    jumps = [j for m in members for j in _turn_rate_jumps(path, m)]
-    extra += [j[0] for j in jumps]
+    crossings = [j for m in members for j in _turn_rate_jumps(path, m)]
+    extra += [j[0] for j in crossings]
+    jumps = [j for j in crossings if j[1] > 1e-6]
     lam = _grid(path, lam0_m, lam1_m, members, extra, step_m)
+    curved = [m for m in members if _turn_rate_curves(m)]
+    lam = _refine(path, lam, curved)
+    mid = 0.5 * (lam[1:] + lam[:-1])
     n = len(lam)
     h = np.diff(lam)
     factor = np.ones(n)
@@ -300,23 +414,37 @@ def speed_profile(
         with np.errstate(divide="ignore"):
             ucap = np.minimum(ucap, (v_lim / speed) ** 2)
             ucap = np.minimum(ucap, (lim.w_rad_s * factor / np.abs(turn)) ** 2)
-        for values, limit in ((speed, lim.a_m_s2), (turn, lim.alpha_rad_s2)):
-            slope = np.diff(values) / h
+        secant = np.diff(speed) / h
+        slopes = [(speed, secant, secant, lim.a_m_s2)]
+        if m in curved:
+            # W is not linear per cell: its slope at each end of the cell from the parabola
+            # through both ends and the middle
+            _, middle = factors(path, mid, m.spans)
+            w0, w1 = turn[:-1], turn[1:]
+            slope0 = (4.0 * middle - 3.0 * w0 - w1) / h
+            slope1 = (3.0 * w1 + w0 - 4.0 * middle) / h
+            slopes.append((turn, slope0, slope1, lim.alpha_rad_s2))
+        else:
+            secant = np.diff(turn) / h
+            slopes.append((turn, secant, secant, lim.alpha_rad_s2))
+        for values, slope0, slope1, limit in slopes:
             limit_c = np.full(n - 1, limit)
+            steepest = np.maximum(np.abs(slope0), np.abs(slope1))
             with np.errstate(divide="ignore"):
-                hold = _ACCEL_RESERVE * limit_c / np.abs(slope)
+                hold = _ACCEL_RESERVE * limit_c / steepest
             ucap[:-1] = np.minimum(ucap[:-1], hold)
             ucap[1:] = np.minimum(ucap[1:], hold)
-            flat = np.abs(slope) <= 1e-12
+            flat = steepest <= 1e-12
             mag = np.maximum(np.abs(values[:-1]), np.abs(values[1:]))
             with np.errstate(divide="ignore"):
                 sdd_bound = np.where(flat, np.minimum(sdd_bound, limit_c / mag), sdd_bound)
             for j in np.nonzero(~flat)[0].tolist():
                 two_h = 2.0 * h[j]
-                f0, f1, fp, a = values[j], values[j + 1], slope[j], limit_c[j]
+                f0, f1, a = values[j], values[j + 1], limit_c[j]
+                fp0, fp1 = slope0[j], slope1[j]
                 # value at end 0 = p·u1 + q·u0, at end 1 likewise (s̈ = (u1 − u0) / 2h)
-                rows[j].append((f0 / two_h, fp - f0 / two_h, a))
-                rows[j].append((f1 / two_h + fp, -f1 / two_h, a))
+                rows[j].append((f0 / two_h, fp0 - f0 / two_h, a))
+                rows[j].append((f1 / two_h + fp1, -f1 / two_h, a))
     for at, jump, alpha in jumps:
         # a slot's turn rate steps here: keep the step within what the limit allows in one
         # sampling period of the robots' controllers (and of the acceptance checks)

@@ -11,13 +11,20 @@ Notation (docs/plan-format.md has the full story): a leader's sample rows give i
 piecewise-cubic Hermite polynomials whose slopes are the sampled derivatives (v = ds/dt,
 cos/sin theta = dx/ds, dy/ds, kappa = dtheta/ds), so the interpolant passes through every
 sample and is exact for constant-acceleration speed profiles and clothoid paths.
+
+Slots (plan version 2, "own-track"): a slot at offset (Δs, d) sits at lateral d off the
+leader's path at the station σ that lies Δs behind the leader *along the slot's own track*,
+the offset curve at d, whose arc length is Φ_d(s) = s − d·θ(s) up to a constant:
+Φ_d(σ) = Φ_d(λ) − Δs. Robots of one column therefore keep their written gap in every turn.
+Version 1 used σ = λ − Δs (the Frenet rule), which squeezes a column on the inner side of a
+turn by (1 − κd).
 """
 
 from __future__ import annotations
 
 import math
 from bisect import bisect_right
-from typing import Any, List, Tuple
+from typing import Any, Callable, List, Tuple
 
 import numpy as np
 
@@ -65,6 +72,15 @@ class _ScalarOps:
         last = len(table.rows_list) - 1
         return table.rows_list[0 if i < 0 else (last if i > last else i)]
 
+    @staticmethod
+    def iterate(update: Callable[..., Any], state: Tuple[Any, ...], limit: int) -> Tuple[Any, ...]:
+        """Apply `update(*state) -> (state, done)` until done, at most `limit` times."""
+        for _ in range(limit):
+            state, done = update(*state)
+            if done:
+                break
+        return state
+
 
 class _ArrayOps:
     """Backend for many evaluations at once: numpy arrays of equal shape."""
@@ -84,6 +100,22 @@ class _ArrayOps:
         # Gathered column by column, so that rows(...)[j] is column j for both backends and
         # every column is contiguous for the arithmetic that follows.
         return np.take(table.columns, i, axis=1)
+
+    @staticmethod
+    def iterate(update: Callable[..., Any], state: Tuple[Any, ...], limit: int) -> Tuple[Any, ...]:
+        """`_ScalarOps.iterate` element by element: an element that is done stops changing,
+        so every element sees exactly the updates the scalar backend would give it."""
+        shape = np.broadcast(*state).shape
+        full = [np.array(np.broadcast_to(x, shape), dtype=float).ravel() for x in state]
+        active = np.arange(full[0].size)
+        for _ in range(limit):
+            if not active.size:
+                break
+            new, done = update(*(x[active] for x in full))
+            for j, values in enumerate(new):
+                full[j][active] = values
+            active = active[~done]
+        return tuple(x.reshape(shape) for x in full)
 
 
 SCALAR = _ScalarOps()
@@ -139,12 +171,36 @@ def _monotone_slopes(t: np.ndarray, s: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.clip(v, 0.0, limit)
 
 
+def _turning(r: Any, j: int, h: Any) -> Tuple[Any, Any, Any]:
+    """theta, its slope kappa and kappa's slope from the heading cubic whose coefficients are
+    r[j..j+3], at h past the interval's knot."""
+    theta = r[j] + h * (r[j + 1] + h * (r[j + 2] + h * r[j + 3]))
+    kappa = r[j + 1] + h * (2.0 * r[j + 2] + 3.0 * h * r[j + 3])
+    dkappa = 2.0 * r[j + 2] + 6.0 * h * r[j + 3]
+    return theta, kappa, dkappa
+
+
+def _kappa_bounds(row: Tuple[float, ...], a: float, b: float) -> Tuple[float, float, float]:
+    """Curvature of a path table row at arc lengths a and b and at its extremum between them
+    (a repeated where there is none): κ is the quadratic c1 + 2·c2·h + 3·c3·h²."""
+    c1, c2, c3 = row[10], row[11], row[12]
+    ha, hb = a - row[0], b - row[0]
+    points = [ha, hb, ha]
+    if c3 != 0.0 and ha < -c2 / (3.0 * c3) < hb:
+        points[2] = -c2 / (3.0 * c3)
+    k0, k1, k2 = (c1 + h * (2.0 * c2 + 3.0 * h * c3) for h in points)
+    return k0, k1, k2
+
+
 class LeaderTable:
     """One leader's interpolants: arc length over time, and its path over arc length."""
 
-    def __init__(self, leader_id: str, samples: np.ndarray) -> None:
+    def __init__(self, leader_id: str, samples: np.ndarray, anchor: float = 0.0) -> None:
         t, x, y, theta, v, _omega, s, kappa = (samples[:, j] for j in range(8))
         self.leader_id = leader_id
+        # Own-track slots measure their distance behind from `anchor` metres of path behind
+        # the leader (plan version 2; see `slot_on_path`).
+        self.anchor = float(anchor)
         theta = np.unwrap(theta)
         if len(t) == 1:
             # A leader with one sample never moves: hold it with a flat second sample.
@@ -171,6 +227,18 @@ class LeaderTable:
             kth = np.array([kth[0], kth[0]])
             kkap = np.zeros(2)
         self.path = CubicTable(ks, [(kx, np.cos(kth)), (ky, np.sin(kth)), (kth, kkap)])
+        # The heading channel alone, for the station solve (a third of the gathering).
+        self.heading = CubicTable(ks, [(kth, kkap)])
+        # A path whose heading never changes: every slot rule is σ = λ − Δs on it.
+        self.straight = bool(np.all(self.path.rows[:, 10:13] == 0.0))
+        bounds = np.array(
+            [
+                _kappa_bounds(row, self.path.knots_list[k], self.path.knots_list[k + 1])
+                for k, row in enumerate(self.path.rows_list)
+            ]
+        )
+        self._kappa_min = bounds.min(axis=1)
+        self._kappa_max = bounds.max(axis=1)
 
     def s_at(self, ops: Any, t: Any) -> Tuple[Any, Any]:
         """Arc length s (m) and its rate ds/dt (m/s) at time t; held before and after."""
@@ -192,14 +260,45 @@ class LeaderTable:
         sc = ops.clip(s, table.first, table.last)
         r = ops.rows(table, sc)
         h = sc - r[0]
-        theta = r[9] + h * (r[10] + h * (r[11] + h * r[12]))
-        kappa = r[10] + h * (2.0 * r[11] + 3.0 * h * r[12])
-        dkappa = 2.0 * r[11] + 6.0 * h * r[12]
+        theta, kappa, dkappa = _turning(r, 9, h)
         beyond = s - sc
         x = r[1] + h * (r[2] + h * (r[3] + h * r[4])) + beyond * ops.cos(theta)
         y = r[5] + h * (r[6] + h * (r[7] + h * r[8])) + beyond * ops.sin(theta)
         inside = beyond == 0.0
         return x, y, theta, ops.where(inside, kappa, 0.0), ops.where(inside, dkappa, 0.0)
+
+    def kappa_range(self, s0: float, s1: float) -> Tuple[float, float]:
+        """(min, max) of the path's curvature over arc lengths [s0, s1] (0 beyond the ends)."""
+        table = self.path
+        out = [0.0] if (s0 < table.first or s1 > table.last) else []
+        lo, hi = max(s0, table.first), min(s1, table.last)
+        if lo <= hi:
+            last_row = len(table.rows_list) - 1
+            first = min(max(bisect_right(table.knots_list, lo) - 1, 0), last_row)
+            last = min(max(bisect_right(table.knots_list, hi) - 1, 0), last_row)
+            # the partial intervals at both ends exactly, whole ones from the table's bounds
+            for k in {first, last}:
+                a = max(lo, table.knots_list[k])
+                b = min(hi, table.knots_list[k + 1])
+                out.extend(_kappa_bounds(table.rows_list[k], a, b))
+            if last > first + 1:
+                out.append(float(self._kappa_min[first + 1 : last].min()))
+                out.append(float(self._kappa_max[first + 1 : last].max()))
+        return min(out), max(out)
+
+    def heading_at(self, ops: Any, s: Any) -> Tuple[Any, Any]:
+        """(theta, kappa) of `path_at`, without the position."""
+        theta, kappa, _ = self.turning_at(ops, s)
+        return theta, kappa
+
+    def turning_at(self, ops: Any, s: Any) -> Tuple[Any, Any, Any]:
+        """(theta, kappa, dkappa/ds) of `path_at`, without the position."""
+        table = self.heading
+        sc = ops.clip(s, table.first, table.last)
+        r = ops.rows(table, sc)
+        theta, kappa, dkappa = _turning(r, 1, sc - r[0])
+        inside = s == sc
+        return theta, ops.where(inside, kappa, 0.0), ops.where(inside, dkappa, 0.0)
 
     def pose_at(self, ops: Any, t: Any) -> Tuple[Any, Any, Any]:
         """The leader's (x, y, theta) at time t."""
@@ -208,8 +307,143 @@ class LeaderTable:
         return x, y, theta
 
 
+TRACK_TOL_M = 1e-10
+"""The station solve stops after a Newton step shorter than this (both backends alike)."""
+TRACK_MAX_STEPS = 100
+"""At most this many steps (safeguarded Newton converges in a handful wherever 1 − κd > 0)."""
+_TRACK_MIN_SLOPE = 1e-3
+"""dΦ/dσ = 1 − κd is at least this in the Newton step, so that every step heads for the root."""
+_TRACK_FAR_M = 1e12
+"""The initial bracket of the station: everywhere."""
+
+
+def track_station(
+    ops: Any,
+    heading_at: Callable[[Any], Tuple[Any, Any]],
+    lam: Any,
+    theta_lam: Any,
+    ds: Any,
+    d: Any,
+    kappa_lam: Any = 0.0,
+) -> Any:
+    """The station σ of an own-track slot: Φ_d(σ) = Φ_d(λ) − Δs with Φ_d(s) = s − d·θ(s).
+
+    `heading_at(s)` gives the path's (theta, kappa) at s (theta unwrapped and constant beyond
+    the ends, kappa 0 there); `theta_lam`, `kappa_lam` are theta and kappa at λ. Φ_d
+    increases wherever 1 − κd > 0, so the root is unique there; Newton from
+    σ = λ − Δs / (1 − κ(λ)d) (exact on a straight and on an arc that holds both), kept inside
+    the bracket that the signs seen so far give (a step that would leave it bisects instead),
+    stops after the first step shorter than `TRACK_TOL_M`. The same function inverts Φ_d: with
+    Δs negated it gives the λ at which a slot reaches a given station.
+    """
+    target = lam - d * theta_lam - ds
+
+    def update(sigma: Any, lo: Any, hi: Any, target: Any, d: Any) -> Tuple[Tuple[Any, ...], Any]:
+        theta, kappa = heading_at(sigma)
+        f = sigma - d * theta - target
+        hi = ops.where(f > 0.0, sigma, hi)
+        lo = ops.where(f < 0.0, sigma, lo)
+        slope = 1.0 - d * kappa
+        step = f / ops.where(slope > _TRACK_MIN_SLOPE, slope, _TRACK_MIN_SLOPE)
+        new = sigma - step
+        # σ itself is one end of the bracket, so a step that would not land inside it bisects
+        # between σ and the other end; a step below the tolerance is taken, and ends the solve
+        outside = (new <= lo) | (new >= hi)
+        new = ops.where(outside & (ops.fabs(step) > TRACK_TOL_M), lo + 0.5 * (hi - lo), new)
+        new = ops.where(f == 0.0, sigma, new)
+        return (new, lo, hi, target, d), ops.fabs(new - sigma) <= TRACK_TOL_M
+
+    rate = 1.0 - d * kappa_lam
+    sigma0 = lam - ds / ops.where(rate > _TRACK_MIN_SLOPE, rate, _TRACK_MIN_SLOPE)
+    state = (sigma0, sigma0 - _TRACK_FAR_M, sigma0 + _TRACK_FAR_M, target, d)
+    return ops.iterate(update, state, TRACK_MAX_STEPS)[0]
+
+
+def needs_track_solve(
+    offset_from: Tuple[float, float], offset_to: Tuple[float, float], anchor: float = 0.0
+) -> bool:
+    """Whether an own-track slot needs `track_station` at all. Both rules agree exactly,
+    σ = λ − Δs, for a constant offset on the path itself (d = 0) and for one abreast of the
+    anchor (Δs = anchor: σ = λ − anchor, even at a curve's centre, where a slot turns on the
+    spot); and on a straight path (the caller knows)."""
+    return offset_from != offset_to or (offset_from[0] != anchor and offset_from[1] != 0.0)
+
+
+def morph_offsets(
+    ops: Any,
+    lam: Any,
+    lam0: float,
+    travel: float,
+    offset_from: Tuple[float, float],
+    offset_to: Tuple[float, float],
+) -> Tuple[Any, Any, Any, Any, Any, Any]:
+    """(Δs, d) of a morph at leader arc lengths λ and their first and second derivatives
+    with respect to λ: (ds, ds1, ds2, d, d1, d2). The morph runs over [lam0, lam0 + travel]."""
+    ds0, d0 = offset_from
+    dds, dd = offset_to[0] - ds0, offset_to[1] - d0
+    u = ops.clip((lam - lam0) / travel, 0.0, 1.0)
+    sigma, dsigma, ddsigma = smooth_profile(u)
+    # Derivatives with respect to the leader's arc length, not time: the morph is a shape
+    # along the path, so it pauses when the leader pauses.
+    return (
+        ds0 + dds * sigma,
+        dds * dsigma / travel,
+        dds * ddsigma / (travel * travel),
+        d0 + dd * sigma,
+        dd * dsigma / travel,
+        dd * ddsigma / (travel * travel),
+    )
+
+
+def slot_on_path(
+    ops: Any,
+    path_at: Callable[[Any], Tuple[Any, Any, Any, Any, Any]],
+    heading_at: Callable[[Any], Tuple[Any, Any]],
+    turning_at: Callable[[Any], Tuple[Any, Any, Any]],
+    lam: Any,
+    offsets: Tuple[Any, Any, Any, Any, Any, Any],
+    own_track: bool,
+    anchor: float = 0.0,
+) -> Tuple[Any, Any, Any, Any, Any]:
+    """A slot's (x, y, theta, speed per unit λ, dtheta/dλ) at leader arc lengths λ.
+
+    `path_at(s)` gives the path's (x, y, theta, kappa, dkappa/ds), `heading_at(s)` its
+    (theta, kappa), `turning_at(s)` its (theta, kappa, dkappa/ds); `offsets` are
+    (ds, ds1, ds2, d, d1, d2) as `morph_offsets` gives them (the derivatives 0 for a constant
+    offset). `own_track` places the slot by `track_station`
+    (plan version 2) Δs − anchor behind the path point `anchor` behind the leader, along its
+    own track: Φ_d(σ) = Φ_d(λ − anchor) − (Δs − anchor); otherwise at σ = λ − Δs (version 1).
+    """
+    ds, ds1, ds2, d, d1, d2 = offsets
+    if not own_track:
+        px, py, theta_s, kappa_s, dkappa_s = path_at(lam - ds)
+        g1 = 1.0 - ds1
+        g2 = -ds2
+    else:
+        # everything as seen from the anchor: λ − anchor, Δs − anchor (derivatives alike)
+        lam = lam - anchor
+        ds = ds - anchor
+        theta_l, kappa_l, dkappa_l = turning_at(lam)
+        sigma = track_station(ops, heading_at, lam, theta_l, ds, d, kappa_l)
+        px, py, theta_s, kappa_s, dkappa_s = path_at(sigma)
+        # Implicit differentiation of G(σ, λ) = Φ_d(σ) − Φ_d(λ) + Δs = 0 with d, Δs of λ:
+        # dσ/dλ = num / den, num = 1 − dκ(λ) − Δs' + d'·(θ(σ) − θ(λ)), den = 1 − dκ(σ).
+        turned = theta_s - theta_l
+        den = 1.0 - d * kappa_s
+        num = 1.0 - d * kappa_l - ds1 + d1 * turned
+        g1 = num / den
+        dnum = -d1 * kappa_l - d * dkappa_l - ds2 + d2 * turned + d1 * (kappa_s * g1 - kappa_l)
+        dden = -d1 * kappa_s - d * dkappa_s * g1
+        g2 = (dnum - g1 * dden) / den
+    return frenet_slot(ops, px, py, theta_s, kappa_s, dkappa_s, d, g1, g2, d1, d2)
+
+
 class SegmentTable:
-    """One assignment segment ready to evaluate: its leader and its offset morph."""
+    """One assignment segment ready to evaluate: its leader and its offset morph.
+
+    `own_track` chooses the slot rule: True for plan version 2 (`track_station`), False for
+    version 1 (σ = λ − Δs).
+    """
 
     def __init__(
         self,
@@ -218,19 +452,36 @@ class SegmentTable:
         leader: LeaderTable,
         offset_from: Tuple[float, float],
         offset_to: Tuple[float, float],
+        own_track: bool = True,
     ) -> None:
         self.t0 = t0
         self.t1 = t1
         self.leader = leader
+        self.offset_from = offset_from
+        self.offset_to = offset_to
         self.ds_from, self.d_from = offset_from
         self.dds = offset_to[0] - offset_from[0]
         self.dd = offset_to[1] - offset_from[1]
         self.morphs = offset_from != offset_to
+        self.anchor = leader.anchor
+        self.own_track = (
+            own_track
+            and not leader.straight
+            and needs_track_solve(offset_from, offset_to, self.anchor)
+        )
         self.s_start = float(leader.s_at(SCALAR, t0)[0])
         self.travel_m = float(leader.s_at(SCALAR, t1)[0]) - self.s_start
         # A whole multiple of 2π chosen when the plan is built so that the heading stays
         # continuous when the role changes leaders.
         self.theta_shift = 0.0
+
+    def offsets_at(self, ops: Any, s_lead: Any) -> Tuple[Any, Any, Any, Any, Any, Any]:
+        """(ds, ds1, ds2, d, d1, d2) at leader arc lengths `s_lead` (see `morph_offsets`)."""
+        if self.morphs:
+            return morph_offsets(
+                ops, s_lead, self.s_start, self.travel_m, self.offset_from, self.offset_to
+            )
+        return self.ds_from, 0.0, 0.0, self.d_from, 0.0, 0.0
 
     def state_at(self, ops: Any, t: Any, moving: Any) -> Tuple[Any, Any, Any, Any, Any]:
         """(x, y, theta, v, omega) of the slot at times t within [t0, t1].
@@ -241,25 +492,30 @@ class SegmentTable:
         leader = self.leader
         s_lead, sdot = leader.s_at(ops, t)
         sdot = sdot * moving
-        if self.morphs:
-            travel = self.travel_m
-            u = ops.clip((s_lead - self.s_start) / travel, 0.0, 1.0)
-            sigma, dsigma, ddsigma = smooth_profile(u)
-            ds = self.ds_from + self.dds * sigma
-            d = self.d_from + self.dd * sigma
-            # Derivatives with respect to the leader's arc length, not time: the morph is a
-            # shape along the path, so it pauses when the leader pauses.
-            g1 = 1.0 - self.dds * dsigma / travel
-            g2 = -self.dds * ddsigma / (travel * travel)
-            d1 = self.dd * dsigma / travel
-            d2 = self.dd * ddsigma / (travel * travel)
-        else:
-            ds, d, g1, g2, d1, d2 = self.ds_from, self.d_from, 1.0, 0.0, 0.0, 0.0
-        px, py, theta_path, kappa, dkappa = leader.path_at(ops, s_lead - ds)
-        x, y, theta, v_per_s, w_per_s = frenet_slot(
-            ops, px, py, theta_path, kappa, dkappa, d, g1, g2, d1, d2
+        x, y, theta, v_per_s, w_per_s = slot_on_path(
+            ops,
+            lambda s: leader.path_at(ops, s),
+            lambda s: leader.heading_at(ops, s),
+            lambda s: leader.turning_at(ops, s),
+            s_lead,
+            self.offsets_at(ops, s_lead),
+            self.own_track,
+            self.anchor,
         )
         return x, y, theta + self.theta_shift, sdot * v_per_s, sdot * w_per_s
+
+    def station_at(self, ops: Any, t: Any) -> Any:
+        """The slot's station σ on its leader's path at times t within [t0, t1]."""
+        leader = self.leader
+        s_lead, _ = leader.s_at(ops, t)
+        ds, _, _, d, _, _ = self.offsets_at(ops, s_lead)
+        if not self.own_track:
+            return s_lead - ds
+        lam = s_lead - self.anchor
+        theta_l, kappa_l = leader.heading_at(ops, lam)
+        return track_station(
+            ops, lambda s: leader.heading_at(ops, s), lam, theta_l, ds - self.anchor, d, kappa_l
+        )
 
 
 def frenet_slot(
