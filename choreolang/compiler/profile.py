@@ -12,8 +12,9 @@ W = κ(σ)·(1 − κ(λ − a)d)/(1 − κ(σ)d); during a formation change the
 
 so with u = ṡ² every limit is linear in (u, s̈). On a grid of leader arc lengths with s̈
 constant per cell (u linear), F is linear per cell wherever the grid has a node at every
-curvature knot (shifted by a), and W is smooth per cell wherever it also has one at every λ at which a member
-reaches a knot with its station (Φ_d inverted: `reaching`); between nodes W is close to linear
+curvature knot (shifted by a), and W is smooth per cell wherever it also has one at every λ at
+which a member reaches a knot with its station (Φ_d inverted: `reaching`); between nodes W is
+close to linear
 on the grid's few centimetres, and the 100 Hz verify-and-slow loop (compiler/__init__.py) catches
 what is not. A backward pass (how fast may the leader be here and still stop in time) and a
 forward pass (how fast can it get here) give the time-optimal profile within every member's v_max
