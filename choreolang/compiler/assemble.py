@@ -33,6 +33,7 @@ from choreolang.ast import (
     Spin,
     Wait,
 )
+from choreolang.compiler import corners
 from choreolang.compiler import paths as geo
 from choreolang.compiler.paths import Array
 from choreolang.compiler.placement import (
@@ -70,6 +71,8 @@ forward on a circle of at least this radius."""
 MIN_CORNER_RADIUS_M = 0.5
 """No corner is rounded tighter than this by default (a column or a single robot)."""
 HARD_MARGIN_M = 0.1
+"""Where legs are short, corners shrink down to the widest |d| plus this, and no further; the
+footprints are kept this far apart (the verifier's default margin)."""
 MORPH_MIN_TRAVEL_M = 1e-3
 MORPH_MIN_M = 1.0
 MORPH_ROOM = 2.5
@@ -77,9 +80,8 @@ MORPH_ROOM = 2.5
 and MORPH_ROOM times its largest change of distance behind exists (a slot drives backwards
 when the stretch is shorter than 15/8 of that change)."""
 ROW_CLEARANCE_M = 0.1
-"""Free space kept between a robot and the one ahead of it on the inside of a corner (the
-verifier's default margin)."""
-"""Where legs are short, corners shrink down to the widest |d| plus this, and no further."""
+"""Robots whose tracks are further apart than their half-widths plus this drive side by side
+through a corner: only robots closer than that are kept clear one behind the other."""
 DEVIATION_WARNING_M = 0.3
 PLANNING_MARGIN_V = 0.995
 PLANNING_MARGIN_A = 0.98
@@ -119,6 +121,7 @@ class _Epoch:
     pending: dict[str, tuple[float, float]] | None = None  # offsets the next movement reaches
     pending_step: Instruction | None = None  # the instruction that asked for them
     seg_start: dict[str, float] = field(default_factory=dict)
+    beside: dict[str, tuple[float, float]] = field(default_factory=dict)  # free space left, right
 
 
 @dataclass
@@ -320,11 +323,16 @@ class Assembler:
 
     def _standing(self, roles: Sequence[str], t: float) -> dict[str, Standing]:
         """Where the robots' slots are at `t` (spins excluded): the plan evaluator's slot of
-        each robot's last segment so far, on its leader's samples as the plan will hold them."""
+        each robot's segment holding `t` (or the last one before it), on its leader's samples
+        as the plan will hold them."""
         tables: dict[str, LeaderTable] = {}
         out = {}
         for role in roles:
-            seg = self.assignments[role][-1]
+            # the segment holding `t` (a formation running in parallel may have driven on)
+            seg = next(
+                (g for g in reversed(self.assignments[role]) if g["t0"] <= t + 1e-9),
+                self.assignments[role][0],
+            )
             leader_id = seg["leader"]
             if leader_id not in tables:
                 samples = next(ld["samples"] for ld in self.leaders if ld["id"] == leader_id)
@@ -492,6 +500,7 @@ class Assembler:
             offsets[role] = b if same else a
         epoch = _Epoch(leader_id, nominal, delta, pose, geo.Path(pose), samples, offsets=offsets)
         epoch.seg_start = dict.fromkeys(roles, t)
+        epoch.beside = self._beside(roles, pose[2], t)
         if any(offsets[r] != target[r] for r in roles):
             epoch.pending, epoch.pending_step = dict(target), step
         return epoch
@@ -777,17 +786,56 @@ class Assembler:
     # -- the smooth leader ---------------------------------------------------------------
 
     def _design(
-        self, roles: Sequence[str], offsets: Sequence[Mapping[str, tuple[float, float]]]
+        self,
+        roles: Sequence[str],
+        offsets: Sequence[Mapping[str, tuple[float, float]]],
+        held: Sequence[Mapping[str, tuple[float, float]]],
+        elements: Sequence[geo.Element],
+        beside: Mapping[str, tuple[float, float]],
     ) -> geo.TurnDesign:
         """The corner radius for a formation whose offsets over a run are `offsets`.
 
         At least the widest |d| plus a margin (the inner robot keeps driving forward), and
-        large enough that a robot behind another on the inside of a corner keeps its free
-        gap: in a curve of radius R the path at lateral offset d is shortened by (R − |d|)/R,
-        and with it the distance between rows (the Frenet frame of §5.3).
+        large enough that the footprints of the formations `held` (the offsets the robots
+        hold between formation changes) stay clear through a corner (`corners`): two robots
+        one behind the other keep the margin, and a robot does not swing out of its share of
+        the free space to a robot of another formation beside it (`beside`: the free space
+        to its left and right when its leader was placed; that robot may swing out the
+        other way, so each keeps to half of it). Where legs are short, corners shrink down
+        to the widest |d| plus HARD_MARGIN_M, never below what keeps robots one behind the
+        other clear (a turn that then leaves its written path gets a C401 warning); the
+        share of the space beside is kept only where the legs leave room for it (the other
+        formation's robot may be turning towards this one anyway).
         """
         widest = max((abs(o[r][1]) for o in offsets for r in roles if r in o), default=0.0)
-        radius = max(widest + CORNER_MARGIN_M, MIN_CORNER_RADIUS_M)
+        base = max(widest + CORNER_MARGIN_M, MIN_CORNER_RADIUS_M)
+        ramp = geo.TurnDesign(base, base).ramp_ratio
+        angles = sorted({round(e.turn_rad, 9) for e in elements if e.kind == "move"} - {0.0})
+        follow, swing = [0.0], [0.0]
+        for angle in angles:
+            f, s = self._clear_radii(roles, held, angle, ramp, base, beside)
+            follow += f
+            swing += s
+        radius = max(base, *follow, *swing)
+        return geo.TurnDesign(
+            corner_radius_m=radius,
+            min_radius_m=min(radius, max(widest + HARD_MARGIN_M, *follow)),
+        )
+
+    def _clear_radii(
+        self,
+        roles: Sequence[str],
+        offsets: Sequence[Mapping[str, tuple[float, float]]],
+        angle: float,
+        ramp: float,
+        base: float,
+        beside: Mapping[str, tuple[float, float]],
+    ) -> tuple[list[float], list[float]]:
+        """The radii a corner turning `angle` needs for the footprints (see `_design`): for
+        robots one behind the other, and for robots beside another formation."""
+        needs: list[float] = []
+        swings: list[float] = []
+        margin = HARD_MARGIN_M + corners.RESERVE_M
         for o in offsets:
             placed = sorted((o[r][0], o[r][1], r) for r in roles if r in o)
             for i, (ds_a, d_a, a) in enumerate(placed):
@@ -795,13 +843,52 @@ class Assembler:
                     ma, mb = self.models[a], self.models[b]
                     if abs(d_a - d_b) >= (ma.width_m + mb.width_m) / 2 + ROW_CLEARANCE_M:
                         continue  # side by side enough never to meet
-                    gap, need = ds_b - ds_a, (ma.length_m + mb.length_m) / 2 + ROW_CLEARANCE_M
-                    if gap <= need:
+                    if ds_b - ds_a - (ma.length_m + mb.length_m) / 2 < margin + corners.RESERVE_M:
                         continue  # too close on a straight already: the checker says so
-                    radius = max(radius, min(abs(d_a), abs(d_b)) / (1.0 - need / gap))
-        return geo.TurnDesign(
-            corner_radius_m=radius, min_radius_m=min(radius, widest + HARD_MARGIN_M)
-        )
+                    need = corners.follower_radius(
+                        angle, ramp, (ds_a, d_a, ma), (ds_b, d_b, mb), margin, base
+                    )
+                    if need is not None:
+                        needs.append(need)
+            for r in roles:
+                if r not in o or r not in beside:
+                    continue
+                # a left turn swings the rear to the right, towards the robot there
+                free = beside[r][1] if angle > 0 else beside[r][0]
+                share = (free - HARD_MARGIN_M) / 2 - corners.RESERVE_M
+                if not 0.0 < share < self.models[r].length_m / 2:
+                    continue  # too close already (the verifier says so), or far enough
+                need = corners.swing_radius(angle, ramp, o[r][1], self.models[r], share, base)
+                if need is not None:
+                    swings.append(need)
+        return needs, swings
+
+    def _beside(
+        self, roles: Sequence[str], heading: float, t: float
+    ) -> dict[str, tuple[float, float]]:
+        """The free space to the left and right of each of `roles` at `t` to the nearest robot
+        of another formation beside it (overlapping it along `heading`)."""
+        others = [r for r in self.roles if r not in roles and self.assignments[r]]
+        if not others:
+            return {}
+        at = self._standing([*roles, *others], t)
+        c, s = math.cos(heading), math.sin(heading)
+        out = {}
+        for r in roles:
+            left = right = math.inf
+            for o in others:
+                dx, dy = at[o].x_m - at[r].x_m, at[o].y_m - at[r].y_m
+                ahead, lateral = c * dx + s * dy, c * dy - s * dx
+                mr, mo = self.models[r], self.models[o]
+                if abs(ahead) >= (mr.length_m + mo.length_m) / 2 + HARD_MARGIN_M:
+                    continue
+                free = abs(lateral) - (mr.width_m + mo.width_m) / 2
+                if lateral > 0:
+                    left = min(left, free)
+                else:
+                    right = min(right, free)
+            out[r] = (left, right)
+        return out
 
     def _smooth_run(
         self,
@@ -814,7 +901,11 @@ class Assembler:
     ) -> tuple[list[float], list[float], dict[int, tuple[float, float]]]:
         """Shape and time one run with the smooth leader: its boundaries (λ, t) and the
         times of its formation changes."""
-        design = self._design(roles, [epoch.offsets] + [m[0] for m in morphs if m is not None])
+        targets = [m[0] for m in morphs if m is not None]
+        # offsets left over from a re-placement are reshaped on the first movement: the
+        # footprints are kept clear for the formations the robots hold
+        held = targets if morphs and morphs[0] is not None else [epoch.offsets, *targets]
+        design = self._design(roles, [epoch.offsets, *targets], held, elements, epoch.beside)
         shaped = geo.build_run_path(elements, design, delta_m=epoch.delta_m)
         if shaped.failure is not None:
             step = run.movements[shaped.failure]
