@@ -122,7 +122,8 @@ class _Epoch:
     pending: dict[str, tuple[float, float]] | None = None  # offsets the next movement reaches
     pending_step: Instruction | None = None  # the instruction that asked for them
     seg_start: dict[str, float] = field(default_factory=dict)
-    beside: dict[str, tuple[float, float]] = field(default_factory=dict)  # free space left, right
+    # how far each robot may swing out to its left and right (another formation beside it)
+    beside: dict[str, tuple[float, float]] = field(default_factory=dict)
 
 
 @dataclass
@@ -156,6 +157,16 @@ def _nominal_length(step: Move | Circle) -> float:
     if isinstance(step, Move):
         return max(step.distance_m.value, 0.0)
     return abs(step.radius_m.value) * math.radians(abs(step.angle_deg.value))
+
+
+def _first_turn(unit: Unit) -> float:
+    """The sign of a unit's first turn (+1 left, −1 right), 0 when it never turns."""
+    for step in unit.steps:
+        if isinstance(step, Move) and geo.normalised_turn(step.angle_deg.value) != 0.0:
+            return math.copysign(1.0, geo.normalised_turn(step.angle_deg.value))
+        if isinstance(step, Circle):
+            return math.copysign(1.0, step.radius_m.value)
+    return 0.0
 
 
 class Assembler:
@@ -405,7 +416,9 @@ class Assembler:
             self._event("newVL", new_vl, roles, t, t_aligned if unit.parents else t, unit)
         if unit.parents:
             t = t_aligned
-        epoch = self._epoch(pose, nominal, delta, t, roles, current, target, new_vl or formation)
+        epoch = self._epoch(
+            pose, nominal, delta, t, roles, current, target, new_vl or formation, unit
+        )
         steps = list(unit.steps[2:] if new_vl is not None else unit.steps[1:])
         t, epoch, cruise = self._walk(unit, roles, steps, epoch, t, cruise)
         self._close_epoch(epoch, roles, t, unit)
@@ -498,6 +511,7 @@ class Assembler:
         current: dict[str, tuple[float, float]],
         target: dict[str, tuple[float, float]],
         step: Instruction,
+        unit: Unit,
     ) -> _Epoch:
         leader_id, samples = self._new_leader(pose, t)
         offsets = {}
@@ -507,7 +521,7 @@ class Assembler:
             offsets[role] = b if same else a
         epoch = _Epoch(leader_id, nominal, delta, pose, geo.Path(pose), samples, offsets=offsets)
         epoch.seg_start = dict.fromkeys(roles, t)
-        epoch.beside = self._beside(roles, pose[2], t)
+        epoch.beside = self._beside(roles, pose[2], t, unit)
         if any(offsets[r] != target[r] for r in roles):
             epoch.pending, epoch.pending_step = dict(target), step
         return epoch
@@ -591,7 +605,9 @@ class Assembler:
         t_aligned = self._align(unit, roles, standing, pose[2], t, new_vl)
         self._event("newVL", new_vl, roles, t, t_aligned, unit)
         current = offsets_in_frame(pose, standing)
-        return t_aligned, self._epoch(pose, pose, 0.0, t_aligned, roles, current, target, new_vl)
+        return t_aligned, self._epoch(
+            pose, pose, 0.0, t_aligned, roles, current, target, new_vl, unit
+        )
 
     def _spin(self, unit: Unit, roles: Sequence[str], step: Spin, t: float) -> float:
         angle = math.radians(step.angle_deg.value)
@@ -807,12 +823,10 @@ class Assembler:
         hold between formation changes) stay clear through a corner (`corners`): two robots
         one behind the other keep the margin, and a robot does not swing out of its share of
         the free space to a robot of another formation beside it (`beside`: the free space
-        to its left and right when its leader was placed; that robot may swing out the
-        other way, so each keeps to half of it). Where legs are short, corners shrink down
-        to the widest |d| plus HARD_MARGIN_M, never below what keeps robots one behind the
-        other clear (a turn that then leaves its written path gets a C401 warning); the
-        share of the space beside is kept only where the legs leave room for it (the other
-        formation's robot may be turning towards this one anyway).
+        to its left and right when its leader was placed, see `_beside`). Where legs are
+        short, corners shrink down to the widest |d| plus HARD_MARGIN_M, never below what
+        keeps the footprints clear: a turn that then leaves its written path gets a C401
+        warning rather than a collision.
         """
         widest = max((abs(o[r][1]) for o in offsets for r in roles if r in o), default=0.0)
         base = max(widest + CORNER_MARGIN_M, MIN_CORNER_RADIUS_M)
@@ -826,7 +840,7 @@ class Assembler:
         radius = max(base, *follow, *swing)
         return geo.TurnDesign(
             corner_radius_m=radius,
-            min_radius_m=min(radius, max(widest + HARD_MARGIN_M, *follow)),
+            min_radius_m=min(radius, max(widest + HARD_MARGIN_M, *follow, *swing)),
         )
 
     def _clear_radii(
@@ -861,8 +875,7 @@ class Assembler:
                 if r not in o or r not in beside:
                     continue
                 # a left turn swings the rear to the right, towards the robot there
-                free = beside[r][1] if angle > 0 else beside[r][0]
-                share = (free - HARD_MARGIN_M) / 2 - corners.RESERVE_M
+                share = beside[r][1] if angle > 0 else beside[r][0]
                 if not 0.0 < share < self.models[r].length_m / 2:
                     continue  # too close already (the verifier says so), or far enough
                 need = corners.swing_radius(angle, ramp, o[r][1], self.models[r], share, base)
@@ -871,14 +884,28 @@ class Assembler:
         return needs, swings
 
     def _beside(
-        self, roles: Sequence[str], heading: float, t: float
+        self, roles: Sequence[str], heading: float, t: float, unit: Unit
     ) -> dict[str, tuple[float, float]]:
-        """The free space to the left and right of each of `roles` at `t` to the nearest robot
-        of another formation beside it (overlapping it along `heading`)."""
+        """How far each of `roles` may swing out to its left and right, from the free space
+        at `t` to the nearest robot of another formation beside it (overlapping it along
+        `heading`), less the margin and the reserve.
+
+        A robot's turn swings its rear out to the other side. The neighbour's formation
+        (split off with this one) may do the same: where its first turn is away from this
+        robot, each keeps to half the space; where it drives straight on, this robot may
+        use all of it; where it turns towards this robot their paths meet whatever the
+        radius, and the verifier reports it. A neighbour of another kind of formation is
+        taken to turn away.
+        """
         others = [r for r in self.roles if r not in roles and self.assignments[r]]
         if not others:
             return {}
         at = self._standing([*roles, *others], t)
+        siblings = [u for u in self.show.units if u.parents == unit.parents and u.id != unit.id]
+        first_turn = {o: 0.0 for o in others}
+        for o in others:
+            holder = next((u for u in siblings if o in u.roles), None)
+            first_turn[o] = _first_turn(holder) if holder is not None else math.nan
         c, s = math.cos(heading), math.sin(heading)
         out = {}
         for r in roles:
@@ -889,11 +916,15 @@ class Assembler:
                 mr, mo = self.models[r], self.models[o]
                 if abs(ahead) >= (mr.length_m + mo.length_m) / 2 + HARD_MARGIN_M:
                     continue
-                free = abs(lateral) - (mr.width_m + mo.width_m) / 2
+                free = abs(lateral) - (mr.width_m + mo.width_m) / 2 - HARD_MARGIN_M
+                away = first_turn[o] if lateral > 0 else -first_turn[o]  # + : turns away
+                if away < 0.0:
+                    continue  # it turns towards this robot
+                share = (free if away == 0.0 else free / 2) - corners.RESERVE_M
                 if lateral > 0:
-                    left = min(left, free)
+                    left = min(left, share)
                 else:
-                    right = min(right, free)
+                    right = min(right, share)
             out[r] = (left, right)
         return out
 

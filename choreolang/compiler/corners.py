@@ -56,8 +56,11 @@ def _track(path: geo.Path, d: float) -> tuple[Array, Array, Array, Array, Array]
     return s, sigma, tx, ty, th
 
 
-def _along(sigma: Array, tx: Array, ty: Array, th: Array, at: Array) -> tuple[Array, ...]:
-    """Track poses at track arc lengths `at` (cos, sin of the heading)."""
+def track_poses(path: geo.Path, ds: float, d: float, lam: Array) -> tuple[Array, ...]:
+    """(x, y, cos θ, sin θ) of an own-track slot (Δs, d) when the leader is at arc lengths
+    `lam`: on the offset track at d, Δs (along that track) behind the point abeam the leader."""
+    s, sigma, tx, ty, th = _track(path, d)
+    at = np.interp(lam, s, sigma) - ds
     h = np.interp(at, sigma, th)
     return np.interp(at, sigma, tx), np.interp(at, sigma, ty), np.cos(h), np.sin(h)
 
@@ -69,36 +72,16 @@ def follower_clearance(
     front: tuple[float, float, RobotModel],
     behind: tuple[float, float, RobotModel],
 ) -> float:
-    """The smallest footprint distance of two robots (Δs, d, model) through a lone corner.
-
-    Each is at its own track's arc length (from the corner's start) minus its Δs, heading
-    along its track.
-    """
+    """The smallest footprint distance of two own-track slots (Δs, d, model) through a lone
+    corner, from both on its straight lead-in until both are on its lead-out."""
     (ds_a, d_a, ma), (ds_b, d_b, mb) = front, behind
     lead = max(ds_a, ds_b) + max(ma.length_m, mb.length_m) + 1.0
     path = _corner(radius_m, angle_rad, ramp_ratio, lead)
-    _, sig_a, xa, ya, tha = _track(path, d_a)
-    _, sig_b, xb, yb, thb = _track(path, d_b)
-    # the leader's arc lengths from where both are on the lead-in until both are on the lead-out
-    start = max(ds_a, ds_b)
-    mask = (sig_a >= start) & (sig_b >= start)
-    ax, ay, ac, as_ = _along(sig_a, xa, ya, tha, sig_a[mask] - ds_a)
-    bx, by, bc, bs = _along(sig_b, xb, yb, thb, sig_b[mask] - ds_b)
+    lam = np.arange(max(ds_a, ds_b), path.length_m, _STEP_M)
+    ax, ay, ac, as_ = track_poses(path, ds_a, d_a, lam)
+    bx, by, bc, bs = track_poses(path, ds_b, d_b, lam)
     half = np.asarray([ma.length_m, ma.width_m, mb.length_m, mb.width_m]) / 2
-    dist = box_distance(
-        ax,
-        ay,
-        ac,
-        as_,
-        half[0],
-        half[1],
-        bx,
-        by,
-        bc,
-        bs,
-        half[2],
-        half[3],
-    )
+    dist = box_distance(ax, ay, ac, as_, half[0], half[1], bx, by, bc, bs, half[2], half[3])
     return float(np.min(dist))
 
 
@@ -145,6 +128,7 @@ def smallest_radius(clear: Callable[[float], bool], lo_m: float) -> float | None
     return ok
 
 
+@lru_cache(maxsize=1024)
 def follower_radius(
     angle_rad: float,
     ramp_ratio: float,
@@ -161,6 +145,7 @@ def follower_radius(
     return smallest_radius(clear, lo_m)
 
 
+@lru_cache(maxsize=1024)
 def swing_radius(
     angle_rad: float, ramp_ratio: float, d: float, model: RobotModel, share_m: float, lo_m: float
 ) -> float | None:
