@@ -18,6 +18,7 @@ from choreo_runtime import PlanError, canonical_bytes, load_plan
 from choreolang.compiler import compile_text
 from choreolang.compiler.placement import HEADING_TOLERANCE_RAD
 from choreolang.pipeline import check_bytes
+from choreolang.source import SourceFile
 from tests.compiler_support import (
     COMPILABLE,
     EXAMPLES,
@@ -36,11 +37,22 @@ pytestmark = pytest.mark.filterwarnings("error")
 # ---------------------------------------------------------------------------- goldens
 
 
+EXPECTED_WARNINGS = {
+    # The split's turns from standstill (two columns 1 m apart turning ±45° away from each
+    # other) are rounded on the radius that keeps each robot's rear inside its half of the
+    # 0.4 m between the columns: their S leaves the written diagonal by more than 0.3 m.
+    "thesis-6.3": [(18, "C401"), (19, "C401"), (20, "C401"), (21, "C401")],
+}
+
+
 @pytest.mark.parametrize("path", COMPILABLE, ids=lambda p: p.stem)
 def test_golden_plan(path: Path, golden: object) -> None:
-    result = compile_scenario(path.read_text("utf-8"), name=path.name)
+    text = path.read_text("utf-8")
+    result = compile_scenario(text, name=path.name)
     assert result.plan is not None, [d.message for d in result.diagnostics]
-    assert result.diagnostics == ()
+    source = SourceFile(path.name, text)
+    found = sorted((source.position(d.span.start).line, d.code) for d in result.diagnostics)
+    assert found == EXPECTED_WARNINGS.get(path.stem, [])
     golden.check(GOLDEN / f"{path.stem}.plan.json", canonical_bytes(result.plan).decode())  # type: ignore[attr-defined]
 
 

@@ -12,6 +12,7 @@ from choreo_runtime.plan_eval import ARRAY, track_station
 from choreolang.compiler import corners
 from choreolang.compiler import paths as geo
 from choreolang.models import CATALOGUE
+from choreolang.pipeline import check_bytes
 
 pytestmark = pytest.mark.filterwarnings("error")
 
@@ -98,3 +99,48 @@ def test_the_swing_radius_keeps_to_the_share_and_shrinks_with_more_room() -> Non
     assert tight is not None and roomy is not None
     assert corners.outward_swing(tight, math.pi / 4, 0.5, 0.0, HUSKY) <= 0.095
     assert roomy < tight
+
+
+SPLIT = """robots R1:husky R2:husky
+
+groups
+g1 R1
+g2 R2
+
+start
+row R1,R2 0 1
+move 2 0
+
+row R1 0 0
+row R2 0 0
+newVL
+
+move 1 45 g1
+move 1 -45 g2
+move 3 -45 g1
+move 3 45 g2
+"""
+
+
+def test_robots_splitting_from_standstill_swing_their_rears_past_each_other() -> None:
+    """Two HUSKYs 0.33 m apart turn 45° away from each other from standstill: each turns on
+    the radius that keeps its outswinging rear within half of the space (the tighter S the
+    legs would allow brought them to 0.00 m), and the deviation this costs is a warning."""
+    result = check_bytes("split.choreo", SPLIT.encode())
+    assert [d.message for d in result.diagnostics if d.is_error] == []
+    assert {d.code for d in result.diagnostics} == {"C401"}
+    assert result.verification is not None and result.verification.conflicts == ()
+    assert result.verification.clearance_series.closest_m.min() >= 0.1
+
+
+def test_a_neighbour_turning_towards_a_robot_does_not_widen_its_turn() -> None:
+    """R2 turns into R1's way first (as in Listing 7.4): no radius of R1's turn would keep
+    them apart, so R1 turns as tightly as its legs allow (no deviation warning on its lines),
+    and the verifier reports what happens."""
+    towards = SPLIT.replace("move 1 -45 g2", "move 1 45 g2").replace(
+        "move 3 45 g2", "move 3 -45 g2"
+    )
+    result = check_bytes("towards.choreo", towards.encode())
+    lines = {(result.source.position(d.span.start).line, d.code) for d in result.diagnostics}
+    assert not lines & {(15, "C401"), (17, "C401")}
+    assert (16, "C401") in lines  # R2 still keeps to its share beside R1, which turns away

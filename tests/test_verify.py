@@ -17,9 +17,11 @@ from choreo_runtime import load_plan, seal_plan
 
 from choreolang import codes
 from choreolang.diagnostics import Severity
+from choreolang.pipeline import check_bytes
 from choreolang.verify import DEFAULT_MARGIN_M, VerifyError, VerifyResult, verify_plan
 from choreolang.verify.report import write_report
 from choreolang.world import load_world, parse_world
+from tests.compiler_support import EXAMPLES
 from tests.runtime.plan_fixtures import (
     SIM2D,
     constant_speed,
@@ -85,27 +87,27 @@ def test_listing_6_3_with_sim2d_is_reported_on_its_formation_line() -> None:
     assert {9}.issubset(secondary) or {10}.issubset(secondary)
 
 
-def test_listing_6_3_with_real_models_only_the_inner_column_in_turns() -> None:
-    """With `robots R1:husky R2:husky R3:tradr R4:tradr` the rows have 0.34 m of floor between
-    them on straights. Slots keep their distance *along the path* (Frenet, design §3), so in a
-    right turn the inner column (R2, R4) closes up: at the final `circle -3 270` the two come
-    within 0.02 m. The verifier says so; nothing else conflicts."""
-    show = listing_6_3(("husky", "husky", "tradr", "tradr"))
-    result = _verify(show)
-    assert {(c.robot_a, c.robot_b) for c in result.conflicts} == {("R2", "R4")}
-    plan = show.plan
-    for c in result.conflicts:
-        leader, _, _ = plan.assignment_at("R2", c.t_closest_s)
-        samples = plan.to_dict()["leaders"][plan.leader_ids.index(leader)]["samples"]
-        kappa = np.interp(c.t_closest_s, [s[0] for s in samples], [s[7] for s in samples])
-        assert kappa < -0.2  # in a right turn (R2, R4 on its inside)
-    circle = [c for c in result.conflicts if c.t_start_s > 50.0]
-    assert circle and 0.0 < circle[0].closest_m < 0.05
-    assert _lines(show, result, "V101")[-1] == 28  # the merge's formation line
-    # On the first straight the closest robots are the HUSKYs side by side, 1.0 − 0.67 m apart
-    # (the rows have 1.2 − 0.495 − 0.365 = 0.34 m between them).
-    series = result.clearance_series
-    on_straight = (series.t_s > 1.0) & (series.t_s < 2.0)
+def test_listing_6_3_with_real_models_is_clean_of_collisions() -> None:
+    """Must-show (issue #5): Listing 6.3 with `robots R1:husky R2:husky R3:tradr R4:tradr`,
+    compiled and checked as `choreo check` does. The rows have 1.2 − 0.495 − 0.365 = 0.34 m of
+    floor between them, the columns 1.0 − 0.67 = 0.33 m; still every footprint keeps the 0.1 m
+    margin all through the show: slots keep their gap along their own track (plan version 2),
+    corners are rounded on the radius that keeps the rotated rectangles of robots one behind
+    the other apart, and the split's turns from standstill on the one that keeps each robot's
+    swinging rear in its half of the space between the columns. What it costs is said: the
+    rounded turns leave the written path (C401 warnings)."""
+    text = (EXAMPLES / "thesis-6.3.choreo").read_text()
+    text = text.replace("robots R1 R2 R3 R4", "robots R1:husky R2:husky R3:tradr R4:tradr")
+    result = check_bytes("thesis-6.3.choreo", text.encode())
+    assert [d.message for d in result.diagnostics if d.severity is Severity.ERROR] == []
+    assert {d.code for d in result.diagnostics} == {"C235", "C401"}  # stop distance, deviation
+    assert result.verification is not None
+    assert result.verification.conflicts == ()
+    series = result.verification.clearance_series
+    assert series.closest_m.min() >= DEFAULT_MARGIN_M
+    # Before the first corner's shape begins the closest robots are the HUSKYs side by side,
+    # 1.0 − 0.67 m apart.
+    on_straight = (series.t_s > 0.2) & (series.t_s < 1.2)
     assert np.allclose(series.closest_m[on_straight], 0.33, atol=1e-6)
     assert {series.pairs[k] for k in np.flatnonzero(on_straight)} == {("R1", "R2")}
 

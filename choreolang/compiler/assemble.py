@@ -832,16 +832,12 @@ class Assembler:
         base = max(widest + CORNER_MARGIN_M, MIN_CORNER_RADIUS_M)
         ramp = geo.TurnDesign(base, base).ramp_ratio
         angles = sorted({round(e.turn_rad, 9) for e in elements if e.kind == "move"} - {0.0})
-        follow, swing = [0.0], [0.0]
+        floor = widest + HARD_MARGIN_M
+        needs = [floor]
         for angle in angles:
-            f, s = self._clear_radii(roles, held, angle, ramp, base, beside)
-            follow += f
-            swing += s
-        radius = max(base, *follow, *swing)
-        return geo.TurnDesign(
-            corner_radius_m=radius,
-            min_radius_m=min(radius, max(widest + HARD_MARGIN_M, *follow, *swing)),
-        )
+            needs += self._clear_radii(roles, held, angle, ramp, floor, beside)
+        radius = max(base, *needs)
+        return geo.TurnDesign(corner_radius_m=radius, min_radius_m=min(radius, max(needs)))
 
     def _clear_radii(
         self,
@@ -849,13 +845,12 @@ class Assembler:
         offsets: Sequence[Mapping[str, tuple[float, float]]],
         angle: float,
         ramp: float,
-        base: float,
+        floor: float,
         beside: Mapping[str, tuple[float, float]],
-    ) -> tuple[list[float], list[float]]:
-        """The radii a corner turning `angle` needs for the footprints (see `_design`): for
-        robots one behind the other, and for robots beside another formation."""
+    ) -> list[float]:
+        """The radii (at least `floor`) a corner turning `angle` needs for the footprints (see
+        `_design`): of robots one behind the other, and of robots beside another formation."""
         needs: list[float] = []
-        swings: list[float] = []
         margin = HARD_MARGIN_M + corners.RESERVE_M
         for o in offsets:
             placed = sorted((o[r][0], o[r][1], r) for r in roles if r in o)
@@ -867,7 +862,7 @@ class Assembler:
                     if ds_b - ds_a - (ma.length_m + mb.length_m) / 2 < margin + corners.RESERVE_M:
                         continue  # too close on a straight already: the checker says so
                     need = corners.follower_radius(
-                        angle, ramp, (ds_a, d_a, ma), (ds_b, d_b, mb), margin, base
+                        angle, ramp, (ds_a, d_a, ma), (ds_b, d_b, mb), margin, floor
                     )
                     if need is not None:
                         needs.append(need)
@@ -878,10 +873,10 @@ class Assembler:
                 share = beside[r][1] if angle > 0 else beside[r][0]
                 if not 0.0 < share < self.models[r].length_m / 2:
                     continue  # too close already (the verifier says so), or far enough
-                need = corners.swing_radius(angle, ramp, o[r][1], self.models[r], share, base)
+                need = corners.swing_radius(angle, ramp, o[r][1], self.models[r], share, floor)
                 if need is not None:
-                    swings.append(need)
-        return needs, swings
+                    needs.append(need)
+        return needs
 
     def _beside(
         self, roles: Sequence[str], heading: float, t: float, unit: Unit
