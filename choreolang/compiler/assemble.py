@@ -831,7 +831,10 @@ class Assembler:
         widest = max((abs(o[r][1]) for o in offsets for r in roles if r in o), default=0.0)
         base = max(widest + CORNER_MARGIN_M, MIN_CORNER_RADIUS_M)
         ramp = geo.TurnDesign(base, base).ramp_ratio
-        angles = sorted({round(e.turn_rad, 9) for e in elements if e.kind == "move"} - {0.0})
+        # a sharper corner needs at least the radius a gentler one does (the rectangles turn
+        # further against each other, the rear swings further out): the sharpest each way
+        turns = [e.turn_rad for e in elements if e.kind == "move" and e.turn_rad != 0.0]
+        angles = [a for a in (max(turns, default=0.0), min(turns, default=0.0)) if a != 0.0]
         floor = widest + HARD_MARGIN_M
         needs = [floor]
         for angle in angles:
@@ -855,17 +858,26 @@ class Assembler:
         for o in offsets:
             placed = sorted((o[r][0], o[r][1], r) for r in roles if r in o)
             for i, (ds_a, d_a, a) in enumerate(placed):
-                for ds_b, d_b, b in placed[i + 1 :]:
-                    ma, mb = self.models[a], self.models[b]
-                    if abs(d_a - d_b) >= (ma.width_m + mb.width_m) / 2 + ROW_CLEARANCE_M:
-                        continue  # side by side enough never to meet
-                    if ds_b - ds_a - (ma.length_m + mb.length_m) / 2 < margin + corners.RESERVE_M:
-                        continue  # too close on a straight already: the checker says so
-                    need = corners.follower_radius(
-                        angle, ramp, (ds_a, d_a, ma), (ds_b, d_b, mb), margin, floor
-                    )
-                    if need is not None:
-                        needs.append(need)
+                ma = self.models[a]
+                # the next robot behind on a track this close (robots further back are
+                # further away along it)
+                behind = next(
+                    (
+                        (ds_b, d_b, self.models[b])
+                        for ds_b, d_b, b in placed[i + 1 :]
+                        if abs(d_a - d_b)
+                        < (ma.width_m + self.models[b].width_m) / 2 + ROW_CLEARANCE_M
+                    ),
+                    None,
+                )
+                if behind is None:
+                    continue
+                ds_b, _, mb = behind
+                if ds_b - ds_a - (ma.length_m + mb.length_m) / 2 < margin + corners.RESERVE_M:
+                    continue  # too close on a straight already: the checker says so
+                need = corners.follower_radius(angle, ramp, (ds_a, d_a, ma), behind, margin, floor)
+                if need is not None:
+                    needs.append(need)
             for r in roles:
                 if r not in o or r not in beside:
                     continue
