@@ -13,6 +13,7 @@ from choreolang.compiler import corners
 from choreolang.compiler import paths as geo
 from choreolang.models import CATALOGUE
 from choreolang.pipeline import check_bytes
+from tests.compiler_support import EXAMPLES, compile_scenario
 
 pytestmark = pytest.mark.filterwarnings("error")
 
@@ -144,3 +145,15 @@ def test_a_neighbour_turning_towards_a_robot_does_not_widen_its_turn() -> None:
     lines = {(result.source.position(d.span.start).line, d.code) for d in result.diagnostics}
     assert not lines & {(15, "C401"), (17, "C401")}
     assert (16, "C401") in lines  # R2 still keeps to its share beside R1, which turns away
+
+
+def test_corners_one_way_after_a_turn_from_standstill_make_one_turn_without_an_s() -> None:
+    """Listing 7.2's split: `move 1 30`, `move 1 90`, `move 2.5 90` from standstill. The 30°
+    turn alone would need an S on its 1 m leg; with the corners after it it is one left turn
+    whose curvature rises, holds and falls (no loop drawn by a counter-turn)."""
+    result = compile_scenario((EXAMPLES / "thesis-7.2.choreo").read_text())
+    assert result.plan is not None and result.diagnostics == ()
+    for leader, sign in (("L1", 1.0), ("L2", -1.0)):
+        (samples,) = [ld["samples"] for ld in result.plan["leaders"] if ld["id"] == leader]
+        kappa = sign * np.array([row[7] for row in samples])
+        assert kappa.min() >= 0.0 and kappa.max() > 1.0

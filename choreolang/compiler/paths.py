@@ -10,9 +10,11 @@ arc. Every turn is replaced by a *turn shape*: a ramp of curvature up, a plateau
 ramp down — the curvature profile of a chain of `Chunk`s. A shape leaves its incoming leg and
 lands on its outgoing leg exactly, so the path is back on the nominal one after every turn and
 rounding never accumulates. Where two turns are too close for both shapes, they are scaled down
-(corners only, never below the radius at which the inner robot would reverse) and, failing
-that, merged into one compound shape. A turn from standstill starts at the standing pose: its
-shape gets a counter-turn (an S) so that it still lands on the nominal leg.
+(corners only, never below the design's smallest radius: the footprints' or the one at which
+the inner robot would reverse) and, failing that, merged into one compound shape. A turn from
+standstill starts at the standing pose: its shape gets a counter-turn (an S) so that it still
+lands on the nominal leg, unless it is merged with corners that all turn its way: those are
+widened into one turn that lands.
 """
 
 from __future__ import annotations
@@ -42,6 +44,8 @@ _GL_W: Array = _GL_WEIGHTS / 2.0
 _SOLVE_TOL_M = 1e-11
 """How exactly a turn shape must land on its outgoing leg."""
 _SLIDE_RADII = 4.0
+_MAX_WIDENING = 4.0
+"""A chain of corners from standstill is widened at most this much to land as one turn."""
 
 
 @dataclass(frozen=True)
@@ -395,6 +399,7 @@ class _Params:
     exit_scale: float = 1.0
     ramp_scale: float = 1.0
     counter_at: int = -1  # which turn of the group the counter-turn follows (-1: the main one)
+    corner_scale: float = 1.0  # a pinned chain of corners one way: all its radii widened
     shift: float = 0.0  # heading handed from a leading arc to the turn after it (rad)
 
 
@@ -471,7 +476,7 @@ class _Layout:
     def _chunk(self, turn: _Turn, arc_scale: float = 1.0, ramp_scale: float = 1.0) -> Chunk:
         d = self.design
         if turn.kind == "corner":
-            radius = turn.scale * d.corner_radius_m
+            radius = turn.scale * d.corner_radius_m * arc_scale
             ramp = d.ramp_ratio * radius
             return Chunk(math.copysign(1.0 / radius, turn.angle), turn.angle, 1.0 / (radius * ramp))
         radius = abs(turn.radius_m)
@@ -501,7 +506,7 @@ class _Layout:
                     )
                 chunks.append(chunk)
                 continue
-            chunk = self._chunk(turn)
+            chunk = self._chunk(turn, p.corner_scale)
             if i == 1 and p.shift != 0.0:
                 chunk = dataclasses.replace(chunk, angle=chunk.angle + p.shift)
             if i == main and p.counter != 0.0:
@@ -562,6 +567,17 @@ class _Layout:
             ramp = self.design.arc_ramp_m(first.radius_m)
             entry = ramp / 2.0
         if has_corner:
+            if (
+                pinned_entry_m is not None
+                and len(group) > 1
+                and all(t.kind == "corner" and t.angle * first.angle > 0.0 for t in group)
+            ):
+                # corners one way from standstill, merged: one turn, widened until it lands,
+                # rather than an S
+                grid = np.linspace(1.0, _MAX_WIDENING, 31)
+                scale = _root(lambda x: landing(_Params(entry, corner_scale=x))[0], grid, 1.0)
+                if scale is not None:
+                    return self._solution(group, _Params(entry, corner_scale=scale), landing)
             grid = np.linspace(-0.9 * math.pi, 0.9 * math.pi, 73)
             corners = [i for i, t in enumerate(group) if t.kind == "corner"]
             main = max(corners, key=lambda i: (abs(group[i].angle), -i))
