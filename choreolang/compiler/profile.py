@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -136,14 +136,6 @@ class Profile:
         return float(self.t_s[j] + 2.0 * x / (math.sqrt(u0) + math.sqrt(max(ux, 0.0))))
 
 
-def _heading(path: Path) -> Callable[[Array], tuple[Array, Array]]:
-    def heading_at(s: Array) -> tuple[Array, Array]:
-        _, _, theta, kappa, _ = path.evaluate(s)
-        return theta, kappa
-
-    return heading_at
-
-
 def factors(path: Path, lam: Array, spans: Sequence[OffsetSpan]) -> tuple[Array, ...]:
     """(F, W): a slot's speed and turn rate per unit of leader speed at leader arc lengths
     (the plan evaluator's own-track slot, `slot_on_path`, on the compiler's exact path)."""
@@ -167,7 +159,7 @@ def factors(path: Path, lam: Array, spans: Sequence[OffsetSpan]) -> tuple[Array,
             ds, d = span.offset_from
             offsets = (ds, 0.0, 0.0, d, 0.0, 0.0)
         own_track = needs_track_solve(span.offset_from, span.offset_to)
-        _, _, _, v, w = slot_on_path(ARRAY, path.evaluate, _heading(path), at, offsets, own_track)
+        _, _, _, v, w = slot_on_path(ARRAY, path.evaluate, path.heading, at, offsets, own_track)
         speed[mask] = v
         turn[mask] = w
     return speed, turn
@@ -186,7 +178,7 @@ def station_of(path: Path, lam: Array, span: OffsetSpan) -> Array:
     if not needs_track_solve(span.offset_from, span.offset_to):
         return np.asarray(lam - ds)
     _, _, theta, _, _ = path.evaluate(lam)
-    return np.asarray(track_station(ARRAY, _heading(path), lam, theta, ds, d))
+    return np.asarray(track_station(ARRAY, path.heading, lam, theta, ds, d))
 
 
 def reaching(path: Path, stations: Array, ds: float, d: float) -> Array:
@@ -196,12 +188,13 @@ def reaching(path: Path, stations: Array, ds: float, d: float) -> Array:
     if not needs_track_solve((ds, d), (ds, d)):
         return stations + ds
     _, _, theta, _, _ = path.evaluate(stations)
-    return np.asarray(track_station(ARRAY, _heading(path), stations, theta, -ds, d))
+    return np.asarray(track_station(ARRAY, path.heading, stations, theta, -ds, d))
 
 
 def _turn_rate_jumps(path: Path, member: Member) -> list[tuple[float, float, float]]:
-    """(leader arc length, size of the step in W, alpha limit) wherever a morphing slot
-    passes a path knot at which dκ/ds changes: its turn rate steps there (see `factors`)."""
+    """(leader arc length, size of the step in W, alpha limit) wherever a morphing slot's
+    station or its leader passes a path knot at which dκ/ds changes: its turn rate may step
+    there (see `factors`; the step is 0 where it only kinks, and the node is still wanted)."""
     out: list[tuple[float, float, float]] = []
     if not path.pieces:
         return out
@@ -216,16 +209,16 @@ def _turn_rate_jumps(path: Path, member: Member) -> list[tuple[float, float, flo
             return float(station_of(path, np.array([lam]), span)[0])
 
         lo_s, hi_s = sigma(span.lam0_m), sigma(span.lam1_m)
+        crossings = knots[(knots > span.lam0_m) & (knots < span.lam1_m)].tolist()
         for knot in knots[(knots > lo_s) & (knots < hi_s)].tolist():
             a, b = span.lam0_m, span.lam1_m
             for _ in range(60):  # sigma is increasing wherever the slot drives forward
                 mid = (a + b) / 2
                 a, b = (mid, b) if sigma(mid) < knot else (a, mid)
-            at = (a + b) / 2
+            crossings.append((a + b) / 2)
+        for at in crossings:
             _, w = factors(path, np.array([at - 1e-6, at + 1e-6]), [span])
-            step = abs(float(w[1] - w[0]))
-            if step > 1e-6:
-                out.append((at, step, member.limits.alpha_rad_s2))
+            out.append((at, abs(float(w[1] - w[0])), member.limits.alpha_rad_s2))
     return out
 
 
@@ -237,26 +230,42 @@ _CURVE_ROUNDS = 4
 
 
 def _turn_rate_curves(member: Member) -> bool:
-    """Whether a member's W is not linear per cell: an own-track slot at a constant offset
-    (its station reaches curvature at its own pace, and W carries 1/(1 − κ(σ)d)). Morphs are
-    on their own fine grid."""
-    return any(not s.morphs and needs_track_solve(s.offset_from, s.offset_to) for s in member.spans)
+    """Whether a member's W is not linear per cell: an own-track slot (its station reaches
+    curvature at its own pace, and W carries 1/(1 − κ(σ)d)), a morph's anyway."""
+    return any(needs_track_solve(s.offset_from, s.offset_to) for s in member.spans)
 
 
 def _refine(path: Path, lam: Array, curved: Sequence[Member]) -> Array:
-    """`lam` with the cells halved where a curved member's turn rate bends (see _CURVE_SPLIT)."""
-    for _ in range(_CURVE_ROUNDS if curved else 0):
-        mid = 0.5 * (lam[1:] + lam[:-1])
-        split = np.zeros(len(mid), dtype=bool)
-        for member in curved:
-            _, turn = factors(path, lam, member.spans)
-            _, middle = factors(path, mid, member.spans)
-            bend = np.abs(middle - 0.5 * (turn[1:] + turn[:-1]))
-            split |= 4.0 * bend > _CURVE_SPLIT * np.abs(np.diff(turn)) + 1e-9
-        split &= np.diff(lam) > 2.0 * _MIN_CELL_M
+    """`lam` with the cells halved where a curved member's turn rate bends (see _CURVE_SPLIT);
+    after the first round only the halves of split cells are looked at again."""
+    if not curved:
+        return lam
+    values = [factors(path, lam, m.spans)[1] for m in curved]
+    candidates = np.ones(len(lam) - 1, dtype=bool)
+    for _ in range(_CURVE_ROUNDS):
+        idx = np.nonzero(candidates & (np.diff(lam) > 2.0 * _MIN_CELL_M))[0]
+        if not len(idx):
+            break
+        mid = 0.5 * (lam[idx] + lam[idx + 1])
+        split = np.zeros(len(idx), dtype=bool)
+        middles = []
+        for member, turn in zip(curved, values, strict=True):
+            middle = factors(path, mid, member.spans)[1]
+            bend = np.abs(middle - 0.5 * (turn[idx] + turn[idx + 1]))
+            split |= 4.0 * bend > _CURVE_SPLIT * np.abs(turn[idx + 1] - turn[idx]) + 1e-9
+            middles.append(middle)
         if not split.any():
             break
-        lam = np.sort(np.concatenate([lam, mid[split]]))
+        order = np.argsort(np.concatenate([lam, mid[split]]), kind="stable")
+        lam = np.concatenate([lam, mid[split]])[order]
+        values = [
+            np.concatenate([turn, middle[split]])[order]
+            for turn, middle in zip(values, middles, strict=True)
+        ]
+        new = np.concatenate(
+            [np.zeros(len(order) - int(split.sum()), bool), np.ones(int(split.sum()), bool)]
+        )[order]
+        candidates = new[:-1] | new[1:]
     return lam
 
 
@@ -332,8 +341,9 @@ def speed_profile(
     """
     extra = [c.lam0_m for c in leader_caps] + [c.lam1_m for c in leader_caps]
     extra += [w[0] for w in slowdowns] + [w[1] for w in slowdowns]
-    jumps = [j for m in members for j in _turn_rate_jumps(path, m)]
-    extra += [j[0] for j in jumps]
+    crossings = [j for m in members for j in _turn_rate_jumps(path, m)]
+    extra += [j[0] for j in crossings]
+    jumps = [j for j in crossings if j[1] > 1e-6]
     lam = _grid(path, lam0_m, lam1_m, members, extra, step_m)
     curved = [m for m in members if _turn_rate_curves(m)]
     lam = _refine(path, lam, curved)
