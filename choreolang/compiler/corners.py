@@ -33,15 +33,7 @@ _RADIUS_TOL_M = 0.005
 @lru_cache(maxsize=4096)
 def _corner(radius_m: float, angle_rad: float, ramp_ratio: float, lead_m: float) -> geo.Path:
     """A lone corner (ramp, arc, ramp) with `lead_m` of straight before and after it."""
-    shape = geo.chunk_pieces(
-        [
-            geo.Chunk(
-                math.copysign(1.0 / radius_m, angle_rad),
-                angle_rad,
-                1.0 / (radius_m**2 * ramp_ratio),
-            )
-        ]
-    )
+    shape = geo.chunk_pieces([geo.corner_chunk(radius_m, angle_rad, ramp_ratio)])
     return geo.Path(
         (0.0, 0.0, 0.0), [geo.Piece(lead_m, 0.0, 0.0), *shape, geo.Piece(lead_m, 0.0, 0.0)]
     )

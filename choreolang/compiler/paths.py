@@ -216,6 +216,12 @@ class Chunk:
     sharpness: float
 
 
+def corner_chunk(radius_m: float, angle_rad: float, ramp_ratio: float) -> Chunk:
+    """A corner turning `angle_rad` on `radius_m`, its ramps `ramp_ratio` times the radius."""
+    ramp_m = ramp_ratio * radius_m
+    return Chunk(math.copysign(1.0 / radius_m, angle_rad), angle_rad, 1.0 / (radius_m * ramp_m))
+
+
 def chunk_pieces(chunks: Sequence[Chunk]) -> list[Piece]:
     """The pieces of a chain of turns: ramp up, plateau, ramp to the next plateau, …, ramp down.
 
@@ -489,9 +495,9 @@ class _Layout:
     def _chunk(self, turn: _Turn, arc_scale: float = 1.0, ramp_scale: float = 1.0) -> Chunk:
         d = self.design
         if turn.kind == "corner":
-            radius = turn.scale * d.corner_radius_m * arc_scale
-            ramp = d.ramp_ratio * radius
-            return Chunk(math.copysign(1.0 / radius, turn.angle), turn.angle, 1.0 / (radius * ramp))
+            return corner_chunk(
+                turn.scale * d.corner_radius_m * arc_scale, turn.angle, d.ramp_ratio
+            )
         radius = abs(turn.radius_m)
         ramp = d.arc_ramp_m(radius) * ramp_scale
         kappa = math.copysign(1.0 / (radius * arc_scale), turn.radius_m)
