@@ -34,6 +34,7 @@ from choreolang.ast import (
     Spin,
     Wait,
 )
+from choreolang.compiler import corners
 from choreolang.compiler import paths as geo
 from choreolang.compiler.paths import Array
 from choreolang.compiler.placement import (
@@ -71,6 +72,8 @@ forward on a circle of at least this radius."""
 MIN_CORNER_RADIUS_M = 0.5
 """No corner is rounded tighter than this by default (a column or a single robot)."""
 HARD_MARGIN_M = 0.1
+"""Where legs are short, corners shrink down to the widest |d| plus this, and no further; the
+footprints are kept this far apart (the verifier's default margin)."""
 MORPH_MIN_TRAVEL_M = 1e-3
 MORPH_MIN_M = 1.0
 MORPH_ROOM = 2.5
@@ -78,9 +81,8 @@ MORPH_ROOM = 2.5
 and MORPH_ROOM times its largest change of distance behind exists (a slot drives backwards
 when the stretch is shorter than 15/8 of that change)."""
 ROW_CLEARANCE_M = 0.1
-"""Free space kept between a robot and the one ahead of it on the inside of a corner (the
-verifier's default margin)."""
-"""Where legs are short, corners shrink down to the widest |d| plus this, and no further."""
+"""Robots whose tracks are further apart than their half-widths plus this drive side by side
+through a corner: only robots closer than that are kept clear one behind the other."""
 DEVIATION_WARNING_M = 0.3
 PLANNING_MARGIN_V = 0.995
 PLANNING_MARGIN_A = 0.98
@@ -120,6 +122,8 @@ class _Epoch:
     pending: dict[str, tuple[float, float]] | None = None  # offsets the next movement reaches
     pending_step: Instruction | None = None  # the instruction that asked for them
     seg_start: dict[str, float] = field(default_factory=dict)
+    # how far each robot may swing out to its left and right (another formation beside it)
+    beside: dict[str, tuple[float, float]] = field(default_factory=dict)
 
 
 @dataclass
@@ -153,6 +157,16 @@ def _nominal_length(step: Move | Circle) -> float:
     if isinstance(step, Move):
         return max(step.distance_m.value, 0.0)
     return abs(step.radius_m.value) * math.radians(abs(step.angle_deg.value))
+
+
+def _first_turn(unit: Unit) -> float:
+    """The sign of a unit's first turn (+1 left, −1 right), 0 when it never turns."""
+    for step in unit.steps:
+        if isinstance(step, Move) and geo.normalised_turn(step.angle_deg.value) != 0.0:
+            return math.copysign(1.0, geo.normalised_turn(step.angle_deg.value))
+        if isinstance(step, Circle):
+            return math.copysign(1.0, step.radius_m.value)
+    return 0.0
 
 
 class Assembler:
@@ -332,11 +346,16 @@ class Assembler:
 
     def _standing(self, roles: Sequence[str], t: float) -> dict[str, Standing]:
         """Where the robots' slots are at `t` (spins excluded): the plan evaluator's slot of
-        each robot's last segment so far, on its leader's samples as the plan will hold them."""
+        each robot's segment holding `t` (or the last one before it), on its leader's samples
+        as the plan will hold them."""
         tables: dict[str, LeaderTable] = {}
         out = {}
         for role in roles:
-            seg = self.assignments[role][-1]
+            # the segment holding `t` (a formation running in parallel may have driven on)
+            seg = next(
+                (g for g in reversed(self.assignments[role]) if g["t0"] <= t + 1e-9),
+                self.assignments[role][0],
+            )
             leader_id = seg["leader"]
             if leader_id not in tables:
                 leader = next(ld for ld in self.leaders if ld["id"] == leader_id)
@@ -405,7 +424,9 @@ class Assembler:
             self._event("newVL", new_vl, roles, t, t_aligned if unit.parents else t, unit)
         if unit.parents:
             t = t_aligned
-        epoch = self._epoch(pose, nominal, delta, t, roles, current, target, new_vl or formation)
+        epoch = self._epoch(
+            pose, nominal, delta, t, roles, current, target, new_vl or formation, unit
+        )
         steps = list(unit.steps[2:] if new_vl is not None else unit.steps[1:])
         t, epoch, cruise = self._walk(unit, roles, steps, epoch, t, cruise)
         self._close_epoch(epoch, roles, t, unit)
@@ -498,6 +519,7 @@ class Assembler:
         current: dict[str, tuple[float, float]],
         target: dict[str, tuple[float, float]],
         step: Instruction,
+        unit: Unit,
     ) -> _Epoch:
         leader_id, samples = self._new_leader(pose, t)
         if self.plan_version >= OWN_TRACK_VERSION:
@@ -512,6 +534,7 @@ class Assembler:
             offsets[role] = b if same else a
         epoch = _Epoch(leader_id, nominal, delta, pose, geo.Path(pose), samples, offsets=offsets)
         epoch.seg_start = dict.fromkeys(roles, t)
+        epoch.beside = self._beside(roles, pose[2], t, unit)
         if any(offsets[r] != target[r] for r in roles):
             epoch.pending, epoch.pending_step = dict(target), step
         return epoch
@@ -595,7 +618,9 @@ class Assembler:
         t_aligned = self._align(unit, roles, standing, pose[2], t, new_vl)
         self._event("newVL", new_vl, roles, t, t_aligned, unit)
         current = offsets_in_frame(pose, standing)
-        return t_aligned, self._epoch(pose, pose, 0.0, t_aligned, roles, current, target, new_vl)
+        return t_aligned, self._epoch(
+            pose, pose, 0.0, t_aligned, roles, current, target, new_vl, unit
+        )
 
     def _spin(self, unit: Unit, roles: Sequence[str], step: Spin, t: float) -> float:
         angle = math.radians(step.angle_deg.value)
@@ -797,31 +822,131 @@ class Assembler:
     # -- the smooth leader ---------------------------------------------------------------
 
     def _design(
-        self, roles: Sequence[str], offsets: Sequence[Mapping[str, tuple[float, float]]]
+        self,
+        roles: Sequence[str],
+        offsets: Sequence[Mapping[str, tuple[float, float]]],
+        held: Sequence[Mapping[str, tuple[float, float]]],
+        elements: Sequence[geo.Element],
+        beside: Mapping[str, tuple[float, float]],
     ) -> geo.TurnDesign:
         """The corner radius for a formation whose offsets over a run are `offsets`.
 
         At least the widest |d| plus a margin (the inner robot keeps driving forward), and
-        large enough that a robot behind another on the inside of a corner keeps its free
-        gap: in a curve of radius R the path at lateral offset d is shortened by (R − |d|)/R,
-        and with it the distance between rows (the Frenet frame of §5.3).
+        large enough that the footprints of the formations `held` (the offsets the robots
+        hold between formation changes) stay clear through a corner (`corners`): two robots
+        one behind the other keep the margin, and a robot does not swing out of its share of
+        the free space to a robot of another formation beside it (`beside`: the free space
+        to its left and right when its leader was placed, see `_beside`). Where legs are
+        short, corners shrink down to the widest |d| plus HARD_MARGIN_M, never below what
+        keeps the footprints clear: a turn that then leaves its written path gets a C401
+        warning rather than a collision.
         """
         widest = max((abs(o[r][1]) for o in offsets for r in roles if r in o), default=0.0)
-        radius = max(widest + CORNER_MARGIN_M, MIN_CORNER_RADIUS_M)
+        base = max(widest + CORNER_MARGIN_M, MIN_CORNER_RADIUS_M)
+        ramp = geo.TurnDesign(base, base).ramp_ratio
+        # a sharper corner needs at least the radius a gentler one does (the rectangles turn
+        # further against each other, the rear swings further out): the sharpest each way
+        turns = [e.turn_rad for e in elements if e.kind == "move" and e.turn_rad != 0.0]
+        angles = [a for a in (max(turns, default=0.0), min(turns, default=0.0)) if a != 0.0]
+        floor = widest + HARD_MARGIN_M
+        needs = [floor]
+        for angle in angles:
+            needs += self._clear_radii(roles, held, angle, ramp, floor, beside)
+        radius = max(base, *needs)
+        return geo.TurnDesign(corner_radius_m=radius, min_radius_m=min(radius, max(needs)))
+
+    def _clear_radii(
+        self,
+        roles: Sequence[str],
+        offsets: Sequence[Mapping[str, tuple[float, float]]],
+        angle: float,
+        ramp: float,
+        floor: float,
+        beside: Mapping[str, tuple[float, float]],
+    ) -> list[float]:
+        """The radii (at least `floor`) a corner turning `angle` needs for the footprints (see
+        `_design`): of robots one behind the other, and of robots beside another formation."""
+        needs: list[float] = []
+        margin = HARD_MARGIN_M + corners.RESERVE_M
         for o in offsets:
             placed = sorted((o[r][0], o[r][1], r) for r in roles if r in o)
             for i, (ds_a, d_a, a) in enumerate(placed):
-                for ds_b, d_b, b in placed[i + 1 :]:
-                    ma, mb = self.models[a], self.models[b]
-                    if abs(d_a - d_b) >= (ma.width_m + mb.width_m) / 2 + ROW_CLEARANCE_M:
-                        continue  # side by side enough never to meet
-                    gap, need = ds_b - ds_a, (ma.length_m + mb.length_m) / 2 + ROW_CLEARANCE_M
-                    if gap <= need:
-                        continue  # too close on a straight already: the checker says so
-                    radius = max(radius, min(abs(d_a), abs(d_b)) / (1.0 - need / gap))
-        return geo.TurnDesign(
-            corner_radius_m=radius, min_radius_m=min(radius, widest + HARD_MARGIN_M)
-        )
+                ma = self.models[a]
+                # the next robot behind on a track this close (robots further back are
+                # further away along it)
+                behind = next(
+                    (
+                        (ds_b, d_b, self.models[b])
+                        for ds_b, d_b, b in placed[i + 1 :]
+                        if abs(d_a - d_b)
+                        < (ma.width_m + self.models[b].width_m) / 2 + ROW_CLEARANCE_M
+                    ),
+                    None,
+                )
+                if behind is None:
+                    continue
+                ds_b, _, mb = behind
+                if ds_b - ds_a - (ma.length_m + mb.length_m) / 2 < margin + corners.RESERVE_M:
+                    continue  # too close on a straight already: the checker says so
+                need = corners.follower_radius(angle, ramp, (ds_a, d_a, ma), behind, margin, floor)
+                if need is not None:
+                    needs.append(need)
+            for r in roles:
+                if r not in o or r not in beside:
+                    continue
+                # a left turn swings the rear to the right, towards the robot there
+                share = beside[r][1] if angle > 0 else beside[r][0]
+                if not 0.0 < share < self.models[r].length_m / 2:
+                    continue  # too close already (the verifier says so), or far enough
+                need = corners.swing_radius(angle, ramp, o[r][1], self.models[r], share, floor)
+                if need is not None:
+                    needs.append(need)
+        return needs
+
+    def _beside(
+        self, roles: Sequence[str], heading: float, t: float, unit: Unit
+    ) -> dict[str, tuple[float, float]]:
+        """How far each of `roles` may swing out to its left and right, from the free space
+        at `t` to the nearest robot of another formation beside it (overlapping it along
+        `heading`), less the margin and the reserve.
+
+        A robot's turn swings its rear out to the other side. The neighbour's formation
+        (split off with this one) may do the same: where its first turn is away from this
+        robot, each keeps to half the space; where it drives straight on, this robot may
+        use all of it; where it turns towards this robot their paths meet whatever the
+        radius, and the verifier reports it. A neighbour of another kind of formation is
+        taken to turn away.
+        """
+        others = [r for r in self.roles if r not in roles and self.assignments[r]]
+        if not others:
+            return {}
+        at = self._standing([*roles, *others], t)
+        siblings = [u for u in self.show.units if u.parents == unit.parents and u.id != unit.id]
+        first_turn = {o: 0.0 for o in others}
+        for o in others:
+            holder = next((u for u in siblings if o in u.roles), None)
+            first_turn[o] = _first_turn(holder) if holder is not None else math.nan
+        c, s = math.cos(heading), math.sin(heading)
+        out = {}
+        for r in roles:
+            left = right = math.inf
+            for o in others:
+                dx, dy = at[o].x_m - at[r].x_m, at[o].y_m - at[r].y_m
+                ahead, lateral = c * dx + s * dy, c * dy - s * dx
+                mr, mo = self.models[r], self.models[o]
+                if abs(ahead) >= (mr.length_m + mo.length_m) / 2 + HARD_MARGIN_M:
+                    continue
+                free = abs(lateral) - (mr.width_m + mo.width_m) / 2 - HARD_MARGIN_M
+                away = first_turn[o] if lateral > 0 else -first_turn[o]  # + : turns away
+                if away < 0.0:
+                    continue  # it turns towards this robot
+                share = (free if away == 0.0 else free / 2) - corners.RESERVE_M
+                if lateral > 0:
+                    left = min(left, share)
+                else:
+                    right = min(right, share)
+            out[r] = (left, right)
+        return out
 
     def _smooth_run(
         self,
@@ -834,7 +959,11 @@ class Assembler:
     ) -> tuple[list[float], list[float], dict[int, tuple[float, float]]]:
         """Shape and time one run with the smooth leader: its boundaries (λ, t) and the
         times of its formation changes."""
-        design = self._design(roles, [epoch.offsets] + [m[0] for m in morphs if m is not None])
+        targets = [m[0] for m in morphs if m is not None]
+        # offsets left over from a re-placement are reshaped on the first movement: the
+        # footprints are kept clear for the formations the robots hold
+        held = targets if morphs and morphs[0] is not None else [epoch.offsets, *targets]
+        design = self._design(roles, [epoch.offsets, *targets], held, elements, epoch.beside)
         shaped = geo.build_run_path(elements, design, delta_m=epoch.delta_m)
         if shaped.failure is not None:
             step = run.movements[shaped.failure]
