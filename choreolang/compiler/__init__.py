@@ -205,17 +205,6 @@ def compile_cached(
     return result
 
 
-def compile_stage(
-    source: SourceFile,
-    program: Program,
-    show: Show,
-    models: Mapping[str, RobotModel] | None = None,
-) -> tuple[Diagnostic, ...]:
-    """The compiler's diagnostics for `choreo check` (smooth leader): infeasibility on its
-    source line, deviations as warnings."""
-    return compile_cached(source, program, show, models=models).diagnostics
-
-
 def compile_text(
     name: str,
     text: str,
@@ -243,6 +232,5 @@ __all__ = [
     "TimelineRow",
     "compile_cached",
     "compile_program",
-    "compile_stage",
     "compile_text",
 ]
