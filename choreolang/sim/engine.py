@@ -148,6 +148,7 @@ class Trace:
     commands: list[FloatArray] = field(default_factory=list)
     modes: list[list[int]] = field(default_factory=list)
     blocked: list[list[bool]] = field(default_factory=list)
+    held: list[list[bool]] = field(default_factory=list)
     spectators: list[FloatArray] = field(default_factory=list)
     present: list[tuple[bool, ...]] = field(default_factory=list)
     events: list[tuple[float, str, RuntimeEvent]] = field(default_factory=list)
@@ -167,6 +168,7 @@ class Trace:
             "commands": np.array(self.commands).reshape(-1, n, 2),
             "modes": np.array(self.modes, dtype=np.int8).reshape(-1, n),
             "blocked": np.array(self.blocked, dtype=bool).reshape(-1, n),
+            "held": np.array(self.held, dtype=bool).reshape(-1, n),
         }
 
 
@@ -399,6 +401,7 @@ class Simulation:
         tr.commands.append(np.array([(o.command.v_m_s, o.command.omega_rad_s) for o in outputs]))
         tr.modes.append([MODE_CODE[o.record.mode] for o in outputs])
         tr.blocked.append([o.record.blocked for o in outputs])
+        tr.held.append([o.record.held for o in outputs])
         tr.spectators.append(spectators)
         tr.present.append(present)
 

@@ -11,12 +11,17 @@ the world file's events — so they line up with the scenario and the world. Key
   planned slots| (the thesis's measure of how well a formation keeps its shape);
   `formation.max_slot_error_m` and `formation.rms_slot_error_m`: each robot's distance from
   its own slot, largest and root-mean-square over robots and control steps. Slots are taken
-  at the show's plan time (from the earliest agreed start), so a robot that stopped or fell
+  at the show's plan time (from the earliest agreed start, less the time the formation held:
+  the median of the robots' own plan times while any holds), so a robot that stopped or fell
   behind counts as off its slot; all from the start on, including the settling after the end.
 * `min_clearance_m`: the smallest footprint distance to another robot, an obstacle, a wall and a
   spectator (null where there are none), over every kinematic sub-step.
 * `stops`: {t, robot, duration_s, reason, ended}: an obstacle stop (the robot held back by its
   stop flags) or a fault (reason: the fault; a fault is latched, so it lasts to the end).
+* `holds`: {t, robot, duration_s, plan_time_s, ended}: a formation hold as one robot lived it —
+  its plan clock standing still at plan time `plan_time_s` because it or a teammate stopped for
+  an obstacle (docs/runtime.md, "Formation hold"); the robot that stopped has a `stops` entry
+  too. `t` is the world's time (the show's clock keeps running while the plan holds).
 * `errors`: {t, robot, reason}: a robot entering its error state or refusing to start.
 * `announcements`: {t, robot, kind, text}: what the robots said, beeped and logged as cleared.
 * `start_skew_s`: the spread of the robots' start instants in true time (null if one never
@@ -43,6 +48,7 @@ METRIC_KEYS = (
     "formation",
     "min_clearance_m",
     "stops",
+    "holds",
     "errors",
     "announcements",
     "start_skew_s",
@@ -153,6 +159,7 @@ def compute(sim: Simulation) -> dict[str, Any]:
         "formation": formation,
         "min_clearance_m": clearance,
         "stops": stops,
+        "holds": _holds(sim, data, plan_t),
         "errors": errors,
         "announcements": announcements,
         "start_skew_s": _round(skew, 6),
@@ -165,11 +172,18 @@ def compute(sim: Simulation) -> dict[str, Any]:
 
 
 def plan_times_of(sim: Simulation, t_true: NDArray[Any]) -> NDArray[Any]:
-    """The show's plan time at true times `t_true` (from the earliest agreed start; −inf
-    before any start is agreed)."""
+    """The show's plan time at the trace's true times `t_true` (from the earliest agreed
+    start, less the time the robots' plan clocks stood still in formation holds, averaged
+    over the robots; −inf before any start is agreed)."""
     if sim.formation_start_s is None:
         return np.full(len(t_true), -np.inf)
-    out: NDArray[Any] = np.asarray(t_true, dtype=float) - sim.formation_start_s
+    t = np.asarray(t_true, dtype=float)
+    out: NDArray[Any] = t - sim.formation_start_s
+    held = np.array(sim.trace.held, dtype=float).reshape(-1, len(sim.roles))
+    if len(held) == len(t) and len(t) > 1 and held.any():
+        # A step counts as held from its instant to the next one.
+        share = held[:-1].mean(axis=1) * np.diff(t)
+        out[1:] -= np.cumsum(share)
     return out
 
 
@@ -228,6 +242,31 @@ def _max_pair_error(
     return worst
 
 
+def _intervals(column: NDArray[Any]) -> list[tuple[int, int]]:
+    """(first index, index after the last) of each run of True in `column`."""
+    edges = np.diff(np.concatenate([[0], column.astype(np.int8), [0]]))
+    return list(zip(np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0], strict=True))
+
+
+def _holds(sim: Simulation, data: dict[str, Any], plan_t: Any) -> list[dict[str, Any]]:
+    t = data["t_s"]
+    out: list[dict[str, Any]] = []
+    for i, role in enumerate(sim.roles):
+        for begin, stop in _intervals(data["held"][:, i]):
+            ended = stop < len(t)
+            out.append(
+                {
+                    "t": plan_t(float(t[begin])),
+                    "robot": role,
+                    "duration_s": _round(float((t[stop] if ended else sim.t_s) - t[begin]), 3),
+                    "plan_time_s": _round(float(data["plan_times"][begin, i]), 3),
+                    "ended": bool(ended),
+                }
+            )
+    out.sort(key=lambda h: (h["t"], h["robot"]))
+    return out
+
+
 def _stops(sim: Simulation, data: dict[str, Any], plan_t: Any) -> list[dict[str, Any]]:
     from choreolang.sim.engine import MODE_CODE
 
@@ -244,10 +283,7 @@ def _stops(sim: Simulation, data: dict[str, Any], plan_t: Any) -> list[dict[str,
             ("obstacle", data["blocked"][:, i]),
             ("error", data["modes"][:, i] == error_code),
         ):
-            edges = np.diff(np.concatenate([[0], column.astype(np.int8), [0]]))
-            for begin, stop in zip(
-                np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0], strict=True
-            ):
+            for begin, stop in _intervals(column):
                 ended = stop < len(t)
                 t_end = t[stop] if ended else end
                 out.append(

@@ -143,6 +143,8 @@ def state_to_json(state: RobotState) -> str:
             "reason": state.reason,
             "plan_pose": _list_pose(state.plan_pose),
             "pose_t": state.pose_t_s,
+            "hold_from": state.hold_from_s,
+            "resume_at": state.resume_at_s,
         }
     )
 
@@ -170,6 +172,9 @@ def state_from_json(text: str) -> RobotState:
         _text(obj, "reason", what, optional=True),
         _pose(obj.get("plan_pose"), "plan_pose", what),
         _number(obj, "pose_t", what, optional=True),
+        # Absent from the messages of runtimes without the formation hold.
+        _number(obj, "hold_from", what, optional=True),
+        _number(obj, "resume_at", what, optional=True),
     )
 
 

@@ -136,6 +136,13 @@ class RobotState:
     frames); None before the plan is anchored."""
     pose_t_s: Optional[float] = None
     """When `pose` was measured (sender's clock: its TF stamp); None: at `t_s`."""
+    hold_from_s: Optional[float] = None
+    """The sender's latest formation hold (see `RobotRuntime`): the plan time at which the
+    whole formation freezes its plan clock because the sender stopped for an obstacle; None:
+    it never asked for one."""
+    resume_at_s: Optional[float] = None
+    """When that hold ends (sender's clock): every plan clock runs again from this instant;
+    None while the sender still holds."""
 
 
 @dataclass(frozen=True)
@@ -156,6 +163,8 @@ class StepRecord:
     blocked: bool
     """An obstacle held the robot back this step."""
     events: Tuple[RuntimeEvent, ...]
+    held: bool = False
+    """The plan clock stood still for a formation hold (the robot's own or a teammate's)."""
 
 
 @dataclass(frozen=True)
@@ -189,6 +198,13 @@ class RuntimeConfig:
     on_plan_tolerance_m: float = 0.3
     """How far (position error plus half-diagonal × heading error) a robot's footprint may be
     from its slot's and still report being on plan."""
+    hold_latency_s: float = 0.3
+    """How far ahead a formation hold is announced: a robot that stops for an obstacle at plan
+    time P asks every robot to freeze its plan clock at plan time P + this, and when its way
+    is clear to run it again this long after (robot time). It must cover the state
+    broadcast's period and the network's delay, so that the others hear of it in time; it is
+    the announcing robot's own value, carried in its broadcast, so robots need not agree on
+    it."""
     keep_record: bool = True
     """Keep every `StepRecord` in `RobotRuntime.run_record` (adapters may log and drop them)."""
     safety: SafetyConfig = field(default_factory=SafetyConfig)
@@ -312,6 +328,11 @@ class RobotRuntime:
         self._last_step_s: Optional[float] = None
         self._last_state_s: Optional[float] = None
         self._events_done_to: Optional[float] = None
+        self._hold: Optional[Tuple[float, Optional[float]]] = None
+        """Our latest formation hold: (plan time it freezes at, our clock time it ends, None
+        while it lasts)."""
+        self._hold_front = True
+        """Whether our hold waits for `stop_front` (else `stop_rear`) to be lowered."""
         half_l, half_w = 0.5 * self.spec.length_m, 0.5 * self.spec.width_m
         self._half_diagonal_m = math.hypot(half_l, half_w)
         # Teammates reported (in the plan frame) farther than this cannot reach the crop
@@ -388,6 +409,9 @@ class RobotRuntime:
         if msg.role == self.role or msg.role not in self.plan.roles:
             return
         check_time("teammate state t_s", msg.t_s)
+        for name, value in (("hold_from_s", msg.hold_from_s), ("resume_at_s", msg.resume_at_s)):
+            if value is not None:
+                check_time("teammate state " + name, value)
         known = self._teammates.get(msg.role)
         if known is None or msg.t_s >= known.t_s:
             self._teammates[msg.role] = msg
@@ -590,6 +614,7 @@ class RobotRuntime:
         pose_t, pose = latest if latest is not None else (t, None)
 
         sync_message = self._synchronise(t, pose)
+        held = self._formation_hold(t)
 
         plan_time = self.plan_time(t)
         slot: Optional[Pose] = None
@@ -609,6 +634,7 @@ class RobotRuntime:
         command, blocked = gate(desired, safety_state)
         if self.mode != Mode.RUNNING:
             command, blocked = STOP, False
+        self._update_hold(t, desired, blocked, safety_state)
         events = self._pending
         self._pending = []
         events.extend(self.announcer.update(t, blocked))
@@ -633,6 +659,8 @@ class RobotRuntime:
                 self.reason,
                 None if pose is None or self.anchor is None else relative(self.anchor, pose),
                 None if pose is None else pose_t,
+                None if self._hold is None else self._hold[0],
+                None if self._hold is None else self._hold[1],
             )
         record = StepRecord(
             t,
@@ -645,10 +673,80 @@ class RobotRuntime:
             safety_state,
             blocked,
             tuple(events),
+            held,
         )
         if self.config.keep_record:
             self.run_record.append(record)
         return StepOutput(t, command, sync_message, state, tuple(events), record)
+
+    # --- the formation hold ---------------------------------------------------------------
+
+    def _hold_episodes(self) -> List[Tuple[float, Optional[float]]]:
+        """Every known hold, ours and the teammates' latest: (plan time it freezes at, our
+        clock time it ends or None while it lasts)."""
+        out = [] if self._hold is None else [self._hold]
+        for role, state in self._teammates.items():
+            if state.hold_from_s is None:
+                continue
+            resume = state.resume_at_s
+            if resume is not None:
+                estimate = self.sync.clock_estimate(role)
+                resume -= 0.0 if estimate is None else estimate.offset_s
+            out.append((state.hold_from_s, resume))
+        return out
+
+    def _formation_hold(self, t: float) -> bool:
+        """Freeze or run the plan clock for the formation holds known at `t`; whether it is
+        held now. A hold holds from the instant plan time reaches its plan time until its end
+        (robot time); the clock runs only while no hold holds. A hold heard of after its plan
+        time passed by more than a control period freezes the clock at once (the robot is then
+        that much ahead of the others); a resume is applied at its instant, so a robot that
+        heard of it late jumps to where the others are (by the lateness × the slot's speed)."""
+        if self.mode != Mode.RUNNING or self.clock.start_s is None:
+            return False
+        clock = self.clock
+        episodes = self._hold_episodes()
+        if not episodes:
+            return not clock.running
+        eps = 1e-9
+        pt = clock.time_at(t)
+        if clock.running:
+            due = [h for h, r in episodes if h <= pt + eps and (r is None or r > t + eps)]
+            if not due:
+                return False
+            late = pt - min(due)
+            if late > self.config.control_period_s + eps:
+                clock.freeze(t)
+            else:
+                clock.freeze(t - max(late, 0.0))
+            self._info(t, "formation hold at plan time {:.2f}".format(clock.time_at(t)), "hold")
+            return True
+        holding = [(h, r) for h, r in episodes if h <= pt + eps]
+        if any(r is None or r > t + eps for _, r in holding):
+            return True
+        ends = [r for _, r in holding if r is not None]
+        clock.run(max(ends) if ends else t)
+        self._info(t, "formation hold ended", "hold")
+        return False
+
+    def _update_hold(
+        self, t: float, desired: VelocityCommand, blocked: bool, safety: SafetyState
+    ) -> None:
+        """Begin our hold when a stop flag holds us back, end it when that flag is lowered."""
+        hold = self._hold
+        latency = self.config.hold_latency_s
+        lasting = hold is not None and (hold[1] is None or hold[1] > t)
+        if blocked and self.mode == Mode.RUNNING:
+            self._hold_front = desired.v_m_s > 0.0
+            if hold is not None and lasting:
+                if hold[1] is not None:
+                    self._hold = (hold[0], None)  # blocked again before the resume: go on
+            else:
+                self._hold = (self.clock.time_at(t) + latency, None)
+            return
+        raised = safety.stop_front if self._hold_front else safety.stop_rear
+        if hold is not None and hold[1] is None and not raised:
+            self._hold = (hold[0], t + latency)
 
     def _synchronise(self, t: float, pose: Optional[Pose]) -> Optional[SyncMessage]:
         """Advance the start synchronisation; start the plan clock when the instant comes."""
@@ -709,7 +807,20 @@ class RobotRuntime:
             ahead += 0.5 * self.config.control_period_s
         preview = min(max(pt_now + ahead, 0.0), self.plan.duration)
         v_r, w_r = self.plan.slot_twist(self.role, preview)
-        return self.follower.command(t, pose, Reference(slot, v_r, w_r), self._last_command, force)
+        if self.clock.running:
+            return self.follower.command(
+                t, pose, Reference(slot, v_r, w_r), self._last_command, force
+            )
+        # A formation hold: the slot stands. A robot that was driving with it comes to rest
+        # within its limits, beyond the slot by its braking distance: it does not back up to
+        # it (the others do not either, so the formation keeps its shape), and the slot
+        # reaches it again once the plan goes on.
+        command = self.follower.command(
+            t, pose, Reference(slot, 0.0, 0.0), self._last_command, force
+        )
+        if v_r * command.v_m_s < 0.0:
+            command = VelocityCommand(0.0, command.omega_rad_s)
+        return command
 
     def _plan_events(self, t: float) -> List[RuntimeEvent]:
         """The plan's `say` events for our role whose time has come."""

@@ -3,6 +3,8 @@ malformed message is refused with a reason instead of crashing a node."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 from choreo_ros.messages import (
     MessageError,
@@ -48,6 +50,21 @@ def test_a_state_round_trips_exactly():
     assert state_from_json(state_to_json(state)) == state
     waiting = RobotState("R2", 1.0, None, None, False, "clear", "waiting")
     assert state_from_json(state_to_json(waiting)) == waiting
+    holding = dataclasses.replace(state, hold_from_s=3.55, resume_at_s=None)
+    assert state_from_json(state_to_json(holding)) == holding
+    resumed = dataclasses.replace(state, hold_from_s=3.55, resume_at_s=14.0)
+    assert state_from_json(state_to_json(resumed)) == resumed
+
+
+def test_a_state_of_a_runtime_without_the_formation_hold_holds_nothing():
+    older = (
+        '{"role": "R1", "t": 1, "pose": null, "plan_time": 0.5, "on_plan": true, '
+        '"safety": "clear", "mode": "running"}'
+    )
+    state = state_from_json(older)
+    assert state.hold_from_s is None and state.resume_at_s is None
+    with pytest.raises(MessageError, match="'hold_from' must be a number"):
+        state_from_json(older[:-1] + ', "hold_from": "soon"}')
 
 
 @pytest.mark.parametrize(

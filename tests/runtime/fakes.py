@@ -1,11 +1,13 @@
 """Test doubles for the runtime: real plans built small, a unicycle, boxes a LIDAR can see, and a
 tiny in-process world that drives `RobotRuntime`s the way the simulator and the ROS nodes will
-(poses every step, clouds 0.3 s old at 10 Hz, sync and state messages delivered in process).
+(poses every step, clouds 0.3 s old at 10 Hz, sync and state messages delivered in process,
+optionally each lost at random).
 """
 
 from __future__ import annotations
 
 import math
+import random
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -205,8 +207,13 @@ class World:
         lidar_period_s: float = 0.1,
         lidar_latency_s: float = 0.3,
         actuator_lag_s: float = 0.0,
+        message_loss: float = 0.0,
+        seed: int = 0,
     ) -> None:
         self.t = 0.0
+        self.message_loss = message_loss
+        """Chance that one message does not reach one recipient (sync and state alike)."""
+        self._random = random.Random(seed)
         self.actuator_lag_s = actuator_lag_s
         self.period_s = period_s
         self.lidar_period_s = lidar_period_s
@@ -262,14 +269,17 @@ class World:
             for other, robot in self.robots.items():
                 if other == role:
                     continue
-                if out.sync_message is not None:
+                if out.sync_message is not None and self._delivered():
                     robot.runtime.on_sync_message(t, out.sync_message)
-                if out.state is not None:
+                if out.state is not None and self._delivered():
                     robot.runtime.on_teammate_state(out.state)
         for role, robot in self.robots.items():
             cmd = outs[role].command
             robot.body.drive(cmd.v_m_s, cmd.omega_rad_s, self.period_s)
         self.t = round(t + self.period_s, 9)
+
+    def _delivered(self) -> bool:
+        return self.message_loss <= 0.0 or self._random.random() >= self.message_loss
 
     def run_until(self, t_end: float) -> None:
         while self.t < t_end - 1e-9:
