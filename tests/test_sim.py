@@ -48,7 +48,7 @@ def test_tracking_keeps_the_formation_within_3_cm_and_the_thesis_follower_runs_b
     ours = simulate(plan, room, controller="tracking", seed=1).metrics
     thesis = simulate(plan, room, controller="thesis", seed=1).metrics
     assert ours["formation"]["max_pair_error_m"] <= 0.03
-    assert ours["collisions"] == [] and ours["stops"] == []
+    assert ours["collisions"] == [] and ours["stops"] == [] and ours["holds"] == []
     # The baseline on the same plan and world: it keeps the shape far less well.
     assert thesis["run"]["controller"] == "thesis"
     assert thesis["formation"]["max_pair_error_m"] > 3 * ours["formation"]["max_pair_error_m"]
@@ -104,7 +104,13 @@ def test_a_box_on_r1s_path_stops_it_040_m_away_it_speaks_beeps_and_goes_on_once_
     assert len(beeps) >= 3
     assert np.diff([said[0]["t"], *beeps]) == pytest.approx(3.0)
     cleared = [a["t"] for a in said if a["kind"] == "clear"]
-    assert cleared and 22.0 <= cleared[0] <= 22.5  # the box goes at plan time 22 s
+    # The box goes at the world's 22 s (world events keep the show's clock, which runs on
+    # while the formation holds).
+    assert cleared and 22.0 <= cleared[0] <= 22.5
+    # Meanwhile the whole formation held its plan clock, R2 beside R1, at one plan instant.
+    holds = m["holds"]
+    assert {h["robot"] for h in holds} == {"R1", "R2"} and all(h["ended"] for h in holds)
+    assert len({h["plan_time_s"] for h in holds}) == 1
     # ... and R1 drove on to its last slot, where the box had been.
     sim = result.simulation
     last_slot = sim.world.to_world(*plan_7_1.slot_pose("R1", plan_7_1.duration))
@@ -157,6 +163,39 @@ def test_two_robots_held_back_by_a_spectator_resume_without_blocking_each_other(
     sim = result.simulation
     for i, role in enumerate(sim.roles):
         last_slot = sim.world.to_world(*plan_7_1.slot_pose(role, plan_7_1.duration))
+        assert math.dist(sim.body.poses[i, :2], last_slot[:2]) < 0.05, role
+    assert result.ok
+
+
+@pytest.mark.parametrize(
+    ("listing", "start_s", "path"),
+    [
+        # She crosses Listing 7.2's path and walks on to the wall, out of the way (where
+        # the world has her stand, 0.36 m beside R2's path, R2's straight lane would hold
+        # the show until she leaves).
+        ("plan_7_2", 3.0, ((6.3, 9.5), (6.3, 0.35))),
+        # She stands on R2's path at first, then walks along the formation's.
+        ("plan_7_1", 8.0, ((3.6, 5.1), (9.5, 5.1))),
+    ],
+)
+def test_a_robot_held_back_by_a_spectator_holds_the_formation_and_none_catches_up_into_another(
+    listing, start_s, path, request
+):
+    # Without the formation hold the robot she held back falls behind its slot and catches up
+    # at up to 1 m/s ignoring its on-plan teammate: in Listing 7.1 R2 runs into R1 (pair
+    # error 1.68 m), in Listing 7.2 the pair error reaches 0.065 m.
+    plan = request.getfixturevalue(listing)
+    result = simulate(plan, crossing(start_s, path=path), seed=1)
+    m = result.metrics
+    assert m["stops"] and m["collisions"] == []
+    holds = m["holds"]
+    assert {h["robot"] for h in holds} == {"R1", "R2"}
+    for k in range(0, len(holds), 2):  # both robots froze at the same plan instant
+        assert holds[k]["plan_time_s"] == holds[k + 1]["plan_time_s"]
+    assert m["formation"]["max_pair_error_m"] <= 0.03  # the shape is kept through the hold
+    sim = result.simulation
+    for i, role in enumerate(sim.roles):
+        last_slot = sim.world.to_world(*plan.slot_pose(role, plan.duration))
         assert math.dist(sim.body.poses[i, :2], last_slot[:2]) < 0.05, role
     assert result.ok
 

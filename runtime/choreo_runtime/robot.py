@@ -37,8 +37,13 @@ is not running, so a resumed robot continues from where it stopped rather than l
 its slot (a whole formation paused and resumed together stays in step; a robot that had a
 fault alone is out of step with the others, and its operator should stop the formation).
 `pause` acts on a running robot and `resume` on a paused one; otherwise they are ignored with
-an `info` event. An obstacle stop is not a mode: the plan goes on, and the robot catches up
-with its slot (within its limits) once the way is clear, as in the thesis.
+an `info` event. An obstacle stop is not a mode, and the robot does not fall behind: it asks
+the whole formation to hold. Its `RobotState` carries `hold_from_s` = its plan time +
+`hold_latency_s`, and every robot (itself too) freezes its plan clock when its plan time
+reaches that instant; once the flag that stopped it is lowered it sends `resume_at_s` = now +
+`hold_latency_s`, and every plan clock runs again from then (docs/runtime.md, "Formation
+hold"). The robot that stopped lags its frozen slot by the latency × its speed, the others come
+to rest beyond theirs by their braking distance without backing up; all of them go on together.
 
 Anchoring: without `plan_origin` the plan is anchored at the robot's own pose when the start
 is agreed (its start slot is where it stands, the thesis's way). With `plan_origin` (x, y, yaw

@@ -68,7 +68,8 @@ a log line)."""
 @dataclass(frozen=True)
 class RuntimeEvent:
     """Something the robot announces: what adapters speak, beep or log. `t_s` is the robot's
-    clock; `source` says who raised it ("safety", "plan", "watchdog", "sync", "operator")."""
+    clock; `source` says who raised it ("safety", "plan", "watchdog", "sync", "operator",
+    "hold")."""
 
     t_s: float
     kind: str
