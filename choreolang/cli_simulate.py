@@ -209,6 +209,8 @@ def _summary(result: Any, out: Path, animation: str) -> None:
     clearance = ", ".join(
         f"{k} {v:.2f} m" for k, v in m["min_clearance_m"].items() if v is not None
     )
+    robots_held = [h["robot"] for h in m["holds"]]
+    holds = max((robots_held.count(r) for r in set(robots_held)), default=0)
     lines = [
         f"simulated {m['sim_time_s']:.1f} s in {m['wall_time_s']:.2f} s "
         f"({m['speedup']}× real time), {len(result.simulation.roles)} robots, "
@@ -216,7 +218,8 @@ def _summary(result: Any, out: Path, animation: str) -> None:
         f"formation: max pair error {f['max_pair_error_m']} m, max slot error "
         f"{f['max_slot_error_m']} m, rms {f['rms_slot_error_m']} m",
         f"start skew {m['start_skew_s']} s; min clearance: {clearance or 'nothing near'}",
-        f"{len(m['stops'])} stop(s), {len(m['collisions'])} collision(s)",
+        f"{len(m['stops'])} stop(s), {holds} formation hold(s), "
+        f"{len(m['collisions'])} collision(s)",
     ]
     lines += [f"FAILED: {reason}" for reason in result.failures]
     lines.append(f"wrote {out}/: metrics.json, paths.png, speeds.png" + animation)

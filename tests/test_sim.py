@@ -152,9 +152,9 @@ def test_a_spectator_crossing_just_ahead_of_the_robots_touches_none_while_it_mov
 
 
 def test_two_robots_held_back_by_a_spectator_resume_without_blocking_each_other(plan_7_1):
-    # She crosses just ahead of the pair: both stop, both fall off their plan side by side
-    # (0.6 m apart, inside the lane a walking person gets) — and both go on once she passed:
-    # a teammate is placed where its broadcasts say and is no walking person.
+    # She crosses just ahead of the pair: both stop side by side (0.6 m apart, inside the
+    # lane a walking person gets), the formation holds — and both go on once she passed: a
+    # teammate is placed where its broadcasts say and is no walking person.
     result = simulate(plan_7_1, crossing(5.0), seed=1)
     m = result.metrics
     assert {s["robot"] for s in m["stops"]} == {"R1", "R2"}

@@ -2,8 +2,9 @@
 
 Line 1 is the header (`"kind": "header"`: format, version, role, robot, plan digest, controller,
 plan origin, sound backend, …). Then `"kind": "step"` lines at 10 Hz — plan time, mode, slot,
-pose, the follower's wish and the command sent, the safety state — and *every* step that
-carries events, whatever the rate, so no event is ever thinned out. `"kind": "note"` lines
+pose, the follower's wish and the command sent, the safety state, whether an obstacle held the
+robot back (`blocked`) and whether the plan clock stood for a formation hold (`held`) — and
+*every* step that carries events, whatever the rate, so no event is ever thinned out. `"kind": "note"` lines
 record what the node saw besides (operator commands, dropped messages). Lines are flushed as
 they are written: a robot that loses power keeps its log up to the last 0.1 s.
 
@@ -55,6 +56,7 @@ def record_to_dict(record: StepRecord) -> Dict[str, Any]:
             "rear_limit_m": _num(s.rear_limit_m),
         },
         "blocked": record.blocked,
+        "held": record.held,
         "events": [
             {"t": e.t_s, "kind": e.kind, "text": e.text, "source": e.source, "line": e.line}
             for e in record.events

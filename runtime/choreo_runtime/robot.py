@@ -303,6 +303,9 @@ class RobotRuntime:
         self.config = config or RuntimeConfig()
         self.spec = plan.robots[role]
         self.limits = Limits.of(self.spec)
+        latency = self.config.hold_latency_s
+        if not (math.isfinite(latency) and latency >= 0.0):
+            raise ValueError("hold_latency_s must be a number ≥ 0, got {!r}".format(latency))
         self.follower: Follower = make_controller(
             controller, self.limits, self.config.tracking, self.config.thesis
         )
@@ -746,8 +749,12 @@ class RobotRuntime:
             if hold is not None and lasting:
                 if hold[1] is not None:
                     self._hold = (hold[0], None)  # blocked again before the resume: go on
-            else:
+            elif self.clock.running:
                 self._hold = (self.clock.time_at(t) + latency, None)
+            else:
+                # Blocked while the formation already holds for someone else: hold from
+                # where the clocks stand, so that they do not run between the two holds.
+                self._hold = (self.clock.time_at(t), None)
             return
         raised = safety.stop_front if self._hold_front else safety.stop_rear
         if hold is not None and hold[1] is None and not raised:

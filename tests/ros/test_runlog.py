@@ -44,6 +44,7 @@ def test_steps_are_logged_at_10_hz_and_no_event_is_thinned_out(tmp_path):
     ]
     step = contents.steps[1]
     assert step["blocked"] and step["command"] == [0.0, 0.0] and step["desired"] == [0.5, 0.1]
+    assert step["held"] is False
     assert step["safety"]["stop_front"] and step["safety"]["nearest_front_m"] == 0.4
     assert contents.steps[0]["safety"]["nearest_front_m"] is None  # inf has no JSON
     assert contents.notes[-1]["command"] == "pause"
