@@ -4,9 +4,10 @@ Line 1 is the header (`"kind": "header"`: format, version, role, robot, plan dig
 plan origin, sound backend, …). Then `"kind": "step"` lines at 10 Hz — plan time, mode, slot,
 pose, the follower's wish and the command sent, the safety state, whether an obstacle held the
 robot back (`blocked`) and whether the plan clock stood for a formation hold (`held`) — and
-*every* step that carries events, whatever the rate, so no event is ever thinned out. `"kind": "note"` lines
-record what the node saw besides (operator commands, dropped messages). Lines are flushed as
-they are written: a robot that loses power keeps its log up to the last 0.1 s.
+*every* step that carries events, whatever the rate, so no event is ever thinned out.
+`"kind": "note"` lines record what the node saw besides (operator commands, dropped messages).
+Lines are flushed as they are written: a robot that loses power keeps its log up to the last
+0.1 s.
 
 Infinite distances (an empty stop lane) are written as null: JSON has no infinity.
 """
