@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from choreo_runtime.robot import RobotRuntime, RobotState
+from choreo_runtime.robot import OperatorCommand, RobotRuntime, RobotState
 
 from tests.runtime.fakes import HUSKY, Box, World, straight_plan
 
@@ -130,3 +130,29 @@ def test_a_robot_hearing_of_a_hold_late_freezes_at_once_and_resumes_at_the_insta
     # An older message (reordered) does not bring the hold back.
     r2.on_teammate_state(late)
     assert not step(now + 0.3).record.held
+
+
+def test_an_operator_pause_during_a_hold_leaves_the_formation_in_step():
+    plan = straight_plan(distance_m=10.0, offsets=ROLES, robot=HUSKY)
+    world = World()
+    rts = {role: RobotRuntime(plan, role) for role in plan.roles}
+    for role, rt in rts.items():
+        world.add(rt, plan.robots[role].start_pose)
+    world.boxes.append(Box((5.0, 0.0, 0.0), 0.5, 0.5))
+    world.run_until_started()
+    start = rts["R1"].sync.start_s
+    world.run_until(start + 9.0)
+    assert all(rt.run_record[-1].held for rt in rts.values())
+    for rt in rts.values():  # a fleet-wide pause, issued at one instant
+        rt.on_operator(world.t, OperatorCommand("pause", world.t))
+    world.run_until(start + 11.0)
+    world.boxes.clear()  # R1's way clears while paused: its hold ends then
+    world.run_until(start + 13.0)
+    for rt in rts.values():
+        rt.on_operator(world.t, OperatorCommand("resume", world.t))
+    world.run_until(start + 13.0 + plan.duration)
+    ends = {role: rt.run_record[-1].plan_time_s for role, rt in rts.items()}
+    assert max(ends.values()) - min(ends.values()) < 1e-9
+    for role, robot in world.robots.items():
+        last_slot = rts[role].slot_world(plan.duration)
+        assert math.dist(robot.body.pose[:2], last_slot[:2]) < 0.05, role
