@@ -1,0 +1,102 @@
+"""The simulator's results pinned: fixed-seed runs of the golden plans in the example worlds,
+compared with tests/golden/sim/runs.json (`pytest --update-golden` rewrites it; review the
+diff). Speed work on the simulator and the runtime must leave every figure as it was.
+
+Pinned per run: the metrics (but for the wall time and speedup) and a digest of the trace —
+every control step's poses, commands, slots, plan times, modes and stop flags, rounded to
+1e-9 so that the digest does not hang on the last bit of a sine — and the final poses.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from choreo_runtime.plan import load_plan
+
+from choreolang.sim import ActuatorConfig, SimConfig, simulate
+from choreolang.world import load_world
+
+TESTS = Path(__file__).resolve().parent
+WORLDS = TESTS.parent / "examples" / "worlds"
+GOLDEN_RUNS = TESTS / "golden" / "sim" / "runs.json"
+
+LAG_AND_NOISE = SimConfig(actuators=ActuatorConfig(lag_s=0.3, noise=True))
+
+# name → (golden plan, world, controller, seed, config)
+RUNS: dict[str, tuple[str, str, str, int, SimConfig | None]] = {
+    "6.3-in-the-wide-hall": ("thesis-6.3", "sim-thesis-6.3-wide.toml", "tracking", 1, None),
+    "7.1-box-on-path": ("thesis-7.1", "sim-box-on-path.toml", "tracking", 1, None),
+    "7.1-spectator-crossing": ("thesis-7.1", "sim-spectator-crossing.toml", "tracking", 2, None),
+    "7.1-lidar-dropout": ("thesis-7.1", "sim-lidar-dropout.toml", "tracking", 1, None),
+    "7.1-thesis-follower": ("thesis-7.1", "thesis-room.toml", "thesis", 1, None),
+    "7.2-lossy-network-lag-noise": (
+        "thesis-7.2",
+        "sim-lossy-network.toml",
+        "tracking",
+        3,
+        LAG_AND_NOISE,
+    ),
+}
+
+
+def trace_digest(arrays: dict[str, Any]) -> str:
+    """sha256 of the trace's per-step arrays, rounded to 1e-9."""
+    h = hashlib.sha256()
+    for key in sorted(arrays):
+        values = np.asarray(arrays[key])
+        if values.dtype.kind == "f":
+            values = np.round(values, 9) + 0.0  # + 0.0: −0.0 and 0.0 alike
+        h.update(key.encode())
+        h.update(str(values.shape).encode())
+        h.update(np.ascontiguousarray(values).tobytes())
+    return h.hexdigest()
+
+
+def summary(name: str) -> dict[str, Any]:
+    plan_name, world_name, controller, seed, config = RUNS[name]
+    plan = load_plan(json.loads((TESTS / "golden" / f"{plan_name}.plan.json").read_text()))
+    world = load_world(WORLDS / world_name)
+    result = simulate(plan, world, controller=controller, seed=seed, config=config)
+    metrics = dict(result.metrics)
+    for key in ("wall_time_s", "speedup"):
+        metrics.pop(key)
+    sim = result.simulation
+    return {
+        "steps": sim.step_index,
+        "done": sim.done_reason,
+        "trace_sha256": trace_digest(sim.trace.arrays()),
+        "final_poses": [[round(float(v), 9) for v in pose] for pose in sim.body.poses],
+        "events": len(sim.trace.events),
+        "metrics": metrics,
+    }
+
+
+@pytest.fixture(scope="module")
+def pinned(request: pytest.FixtureRequest) -> dict[str, Any]:
+    if request.config.getoption("--update-golden"):
+        return {}
+    assert GOLDEN_RUNS.exists(), f"{GOLDEN_RUNS} is missing: run pytest --update-golden"
+    data: dict[str, Any] = json.loads(GOLDEN_RUNS.read_text())
+    return data
+
+
+@pytest.mark.parametrize("name", sorted(RUNS))
+def test_a_fixed_seed_run_gives_the_pinned_results(name: str, pinned: dict[str, Any], request):
+    actual = json.loads(json.dumps(summary(name)))  # tuples → lists, as in the file
+    if request.config.getoption("--update-golden"):
+        data = json.loads(GOLDEN_RUNS.read_text()) if GOLDEN_RUNS.exists() else {}
+        data[name] = actual
+        GOLDEN_RUNS.parent.mkdir(parents=True, exist_ok=True)
+        text = json.dumps(dict(sorted(data.items())), indent=1, ensure_ascii=False)
+        GOLDEN_RUNS.write_text(text + "\n", encoding="utf-8")
+        return
+    assert name in pinned, f"{name} is not in {GOLDEN_RUNS.name}: run pytest --update-golden"
+    expected = pinned[name]
+    # The metrics first: a difference there says more than a digest.
+    assert actual["metrics"] == expected["metrics"]
+    assert actual == expected
