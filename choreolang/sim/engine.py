@@ -27,11 +27,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import typing
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from choreo_runtime.layered import LayeredScan
 from choreo_runtime.plan import Plan
 from choreo_runtime.robot import Mode, RobotRuntime, RobotState, RuntimeConfig, StepOutput
 from choreo_runtime.safety import RuntimeEvent
@@ -49,6 +51,7 @@ from choreolang.sim.lidar import (
     height_classes,
 )
 from choreolang.sim.network import Network, NetworkConfig
+from choreolang.sim.shared_plan import SharedPlan
 from choreolang.sim.world_state import WorldState
 from choreolang.world import World
 
@@ -219,9 +222,12 @@ class Simulation:
             keep_record=False,
         )
         origin = world.start
+        # One plan for all: a teammate's slot at a scan's stamp is evaluated once, not by
+        # every robot (see shared_plan).
+        shared = typing.cast(Plan, SharedPlan(plan))
         try:
             self.runtimes = [
-                RobotRuntime(plan, role, controller, plan_origin=origin, config=runtime_config)
+                RobotRuntime(shared, role, controller, plan_origin=origin, config=runtime_config)
                 for role in self.roles
             ]
         except ValueError as error:  # an unknown controller, say
@@ -266,7 +272,7 @@ class Simulation:
         self.formation_start_s: float | None = None
         """True time of the earliest agreed start: plan time 0 of the world."""
         self.wall_time_s = 0.0
-        self._clouds: list[tuple[float, int, float, NDArray[np.float32]]] = []
+        self._clouds: list[tuple[float, int, float, LayeredScan]] = []
         self._next_scan_s = 0.0
         self.last_outputs: list[StepOutput] = []
         self.last_scan: Scan | None = None
@@ -341,7 +347,7 @@ class Simulation:
         scan = cast(poses, segments, self.lidar, self._height_classes)
         self.last_scan = scan
         arrival = t + self.lidar.latency_s
-        for i, cloud in enumerate(scan.clouds()):
+        for i, cloud in enumerate(scan.layered()):
             self._clouds.append((arrival, i, t, cloud))
 
     def _deliver_clouds(self, t: float) -> None:

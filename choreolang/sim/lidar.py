@@ -23,6 +23,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from choreo_runtime.layered import LayeredScan
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
@@ -219,27 +220,35 @@ class Scan:
         count = math.floor(float(self.heights_m[0]) / step + 1e-9) + 1
         return np.arange(count, dtype=np.float64) * step
 
-    def clouds(self) -> list[NDArray[np.float32]]:
-        """Every robot's cloud: (N · J, 3) float32 x, y, z in its base_link at the scan's pose,
-        organised by ray and layer like a real LIDAR's; a layer of a ray without a return is
-        NaN (the runtime's crop drops those, as it does on the robots). Each cloud is a view of
-        column-major storage, so that its columns are contiguous."""
+    def layered(self) -> list[LayeredScan]:
+        """Every robot's scan extruded in layers, in the compact form the runtime takes
+        (`choreo_runtime.layered`): per ray and height class the nearest hit among the
+        surfaces at least that tall (x, y float32 in its base_link at the scan's pose; NaN
+        without a return), and per layer the class it shows — a layer at height z shows the
+        nearest surface at least z tall."""
         n_robots, n_rays, n_classes = self.ranges.shape
+        z = self.layer_heights_m()
         if n_classes == 0:
-            return [np.empty((0, 3), np.float32) for _ in range(n_robots)]
+            none = np.empty((n_rays, 0, 2), np.float32)
+            return [LayeredScan(none, np.empty(0, np.float32), []) for _ in range(n_robots)]
         # Nearest surface at least as tall as each class: cumulative minimum from the tallest.
         nearest = np.minimum.accumulate(self.ranges, axis=2).astype(np.float32)
         nearest[np.isinf(nearest)] = np.nan
-        z = self.layer_heights_m()
         # Layer z sees the nearest surface with height ≥ z: the lowest such class.
         taller = (self.heights_m[None, :] >= z[:, None] - 1e-9).sum(axis=1) - 1
         cos_t, sin_t = _ray_directions(n_rays)
-        columns = np.empty((n_robots, 3, n_rays, len(z)), np.float32)
-        columns[:, 0] = (nearest * cos_t[None, :, None])[:, :, taller]
-        columns[:, 1] = (nearest * sin_t[None, :, None])[:, :, taller]
-        columns[:, 2] = z.astype(np.float32)
-        flat = columns.reshape(n_robots, 3, n_rays * len(z))
-        return [flat[r].T for r in range(n_robots)]
+        points = np.empty((n_robots, n_rays, n_classes, 2), np.float32)
+        np.multiply(nearest, cos_t[None, :, None], out=points[..., 0])
+        np.multiply(nearest, sin_t[None, :, None], out=points[..., 1])
+        z32 = z.astype(np.float32)
+        return [LayeredScan(points[r], z32, taller) for r in range(n_robots)]
+
+    def clouds(self) -> list[NDArray[np.float32]]:
+        """Every robot's cloud: (N · J, 3) float32 x, y, z in its base_link at the scan's pose,
+        organised by ray and layer like a real LIDAR's (`layered` built out); a layer of a ray
+        without a return is NaN (the runtime's crop drops those, as it does on the robots).
+        Each cloud is a view of column-major storage, so that its columns are contiguous."""
+        return [scan.cloud() for scan in self.layered()]
 
 
 @functools.lru_cache(maxsize=8)

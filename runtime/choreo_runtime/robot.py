@@ -16,7 +16,8 @@ robot's world frame — `map` on a robot, the room in the simulator — as (x_m,
 * ``on_cloud(t_arrival, stamp, points_xyz)`` — a LIDAR cloud, (N, 3) float32/float64 x, y, z
   in base_link at `stamp`, received at `t_arrival`. Returns the `ObstacleReport` (stop flags,
   flattened obstacle cloud) for /stop_front, /stop_rear and /obstacles. More than 0.3 s
-  between arrivals is a fault.
+  between arrivals is a fault. A simulator may hand a `layered.LayeredScan` instead of the
+  array: the compact form of a 2D scan extruded in layers, with the same results.
 * ``on_teammate_state(msg)`` — a teammate's `RobotState` broadcast (its `t_s` is its clock,
   which the clock check keeps within 20 ms of ours).
 * ``on_sync_message(t, msg)`` — a `SyncMessage` received at t (our own may come back: fine).
@@ -77,6 +78,7 @@ from .geometry import (
     relative,
     wrap_angle,
 )
+from .layered import LayeredScan
 from .plan import Plan
 from .safety import (
     Announcer,
@@ -349,8 +351,11 @@ class RobotRuntime:
         if fault is not None:
             self._fault(t, fault)
 
-    def on_cloud(self, t_arrival: float, stamp: float, points_xyz: NDArray[Any]) -> ObstacleReport:
-        """A LIDAR cloud in base_link at `stamp`, received at `t_arrival`; the detection result."""
+    def on_cloud(
+        self, t_arrival: float, stamp: float, points_xyz: Union[NDArray[Any], LayeredScan]
+    ) -> ObstacleReport:
+        """A LIDAR cloud in base_link at `stamp`, received at `t_arrival` (or a `LayeredScan`
+        standing for one); the detection result."""
         t_arrival = check_time("cloud arrival time", t_arrival)
         stamp = check_time("cloud stamp", stamp)
         self.watchdog.cloud_arrived(t_arrival)

@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, List, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Any, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -46,6 +46,7 @@ if TYPE_CHECKING:
 
 from .control import VelocityCommand
 from .geometry import Pose, RuntimeInputError, footprint_distance, relative, transform_points
+from .layered import LayeredScan
 
 STOP_SENTENCE = "Obstacle is too close, I have to stop"
 
@@ -140,6 +141,17 @@ class ObstacleCloud:
     points_xy: NDArray[Any] = field(repr=False)
     n_input: int = 0
     n_teammate_masked: int = 0
+    counts: Optional[NDArray[Any]] = field(default=None, repr=False)
+    """How many times each point occurs in the scan's cloud (from a `LayeredScan`, whose
+    repeated points are kept once); None: once each."""
+
+    def expanded(self, points_xy: NDArray[Any]) -> NDArray[Any]:
+        """`points_xy` (this cloud's points, possibly shifted) with every point repeated as
+        often as it occurs in the cloud."""
+        if self.counts is None:
+            return points_xy
+        out: NDArray[Any] = np.repeat(points_xy, self.counts, axis=0)
+        return out
 
 
 @dataclass(frozen=True)
@@ -250,8 +262,25 @@ def mask_teammates(
     width is ≤ 0. A handful of numpy calls whatever the number of teammates: per teammate,
     the calls would cost more than the arithmetic on a few thousand points.
     """
-    if not teammates or len(points_xy) == 0:
+    outside = teammates_outside(points_xy, pose_at_stamp, teammates, margin_m, crop_half_size_m)
+    if outside is None:
         return points_xy
+    # compress: a third of the time of boolean indexing on rows of a small (M, 2) array.
+    kept: NDArray[Any] = np.compress(outside, points_xy, axis=0)
+    return kept
+
+
+def teammates_outside(
+    points_xy: NDArray[Any],
+    pose_at_stamp: Pose,
+    teammates: Sequence[TeammateFootprint],
+    margin_m: float,
+    crop_half_size_m: float,
+) -> Optional[NDArray[Any]]:
+    """Which of `points_xy` lie outside every teammate's grown footprint (`mask_teammates`);
+    None when no teammate's footprint reaches the points (all lie outside)."""
+    if not teammates or len(points_xy) == 0:
+        return None
     reach = crop_half_size_m * math.sqrt(2.0)
     rows: List[Tuple[float, float]] = []
     offsets: List[float] = []
@@ -267,7 +296,7 @@ def mask_teammates(
         offsets += [-(c * tx + s * ty), s * tx - c * ty]
         limits += [half_l, half_w]
     if not rows:
-        return points_xy
+        return None
     dtype = points_xy.dtype
     frame = np.array(rows, dtype=dtype)
     uv = frame @ points_xy.T  # (2K, M)
@@ -275,10 +304,8 @@ def mask_teammates(
     np.abs(uv, out=uv)
     # a − b ≤ 0 exactly when a ≤ b in IEEE arithmetic, so this is the plain box test.
     uv -= np.array(limits, dtype=dtype)[:, None]
-    outside = np.maximum(uv[0::2], uv[1::2]).min(axis=0) > 0.0
-    # compress: a third of the time of boolean indexing on rows of a small (M, 2) array.
-    kept: NDArray[Any] = np.compress(outside, points_xy, axis=0)
-    return kept
+    outside: NDArray[Any] = np.maximum(uv[0::2], uv[1::2]).min(axis=0) > 0.0
+    return outside
 
 
 def lane_distances(
@@ -378,7 +405,7 @@ class SafetyMonitor:
         self,
         arrival_s: float,
         stamp_s: float,
-        points_xyz: NDArray[Any],
+        points_xyz: Union[NDArray[Any], LayeredScan],
         pose_at_stamp: Optional[Pose],
         pose_now: Optional[Pose],
         teammates: Sequence[TeammateFootprint] = (),
@@ -387,24 +414,41 @@ class SafetyMonitor:
 
         `pose_at_stamp` and `pose_now` are the robot's world poses at the stamp and now; both
         None when it has no pose yet (then nothing is shifted and no teammate is masked).
+        A `LayeredScan` gives the same results as its cloud, faster (its repeated points are
+        handled once).
         """
         cfg = self.config
-        cropped = crop_cloud(points_xyz, cfg)
-        n_input = int(np.shape(points_xyz)[0])
-        kept = cropped
+        counts: Optional[NDArray[Any]] = None
+        if isinstance(points_xyz, LayeredScan):
+            cropped, counts = points_xyz.crop(
+                cfg.crop_half_size_m, cfg.min_height_m, cfg.max_height_m
+            )
+            n_input = len(points_xyz)
+        else:
+            cropped = crop_cloud(points_xyz, cfg)
+            n_input = int(np.shape(points_xyz)[0])
+        kept, kept_counts = cropped, counts
         if pose_at_stamp is not None:
-            kept = mask_teammates(
+            outside = teammates_outside(
                 cropped, pose_at_stamp, teammates, cfg.teammate_margin_m, cfg.crop_half_size_m
             )
+            if outside is not None:
+                kept = np.compress(outside, cropped, axis=0)
+                if counts is not None:
+                    kept_counts = np.compress(outside, counts)
         else:
             pose_now = None
-        self.cloud = ObstacleCloud(
-            stamp_s, arrival_s, pose_at_stamp, kept, n_input, len(cropped) - len(kept)
+        if counts is None or kept_counts is None:
+            masked = len(cropped) - len(kept)
+        else:
+            masked = int(counts.sum()) - int(kept_counts.sum())
+        self.cloud = cloud = ObstacleCloud(
+            stamp_s, arrival_s, pose_at_stamp, kept, n_input, masked, kept_counts
         )
         points_now = self.points_at(pose_now)
         state = self._decide(points_now, self._speed_m_s, arrival_s - stamp_s)
         return ObstacleReport(
-            stamp_s, arrival_s, state, points_now, n_input, len(cropped) - len(kept)
+            stamp_s, arrival_s, state, cloud.expanded(points_now), n_input, masked
         )
 
     def points_at(self, pose_now: Optional[Pose]) -> NDArray[Any]:
@@ -462,9 +506,10 @@ class SafetyMonitor:
 
     def force(self, pose_now: Pose) -> Tuple[float, float]:
         """The virtual force of the last cloud's obstacles at `pose_now` (base_link)."""
-        return virtual_force(
-            self.points_at(pose_now), self.length_m, self.width_m, self.config.force_radius_m
-        )
+        points = self.points_at(pose_now)
+        if self.cloud is not None:
+            points = self.cloud.expanded(points)  # every occurrence pushes, as in the cloud
+        return virtual_force(points, self.length_m, self.width_m, self.config.force_radius_m)
 
     def clear(self) -> None:
         """Forget the last cloud and the flags (after an operator reset)."""

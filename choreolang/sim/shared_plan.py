@@ -1,0 +1,61 @@
+"""One plan shared by every simulated robot, with its slot evaluations remembered.
+
+Every robot evaluates its teammates' slots at each scan's stamp (to mask their planned
+footprints out of its cloud), and at that plan time each teammate has evaluated its own slot
+already, in its control step. On real robots those evaluations happen on different computers;
+in the simulator they happen in one process on one `Plan`, so they are remembered: the same
+role at the same plan time gives the same floats, so the robots' results are exactly those of
+evaluating afresh. Only the plan's public, pure functions `slot_pose` and `slot_twist` are
+remembered; everything else goes to the plan itself.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from choreo_runtime.plan import Plan
+
+REMEMBERED = 4096
+"""Evaluations kept; beyond this the memory starts again (plan time only moves forward)."""
+
+
+class SharedPlan:
+    """`plan` with `slot_pose` and `slot_twist` remembered by (role, plan time)."""
+
+    def __init__(self, plan: Plan) -> None:
+        self.plan = plan
+        self._poses: dict[tuple[str, float], tuple[float, float, float]] = {}
+        self._twists: dict[tuple[str, float], tuple[float, float]] = {}
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.plan, name)
+
+    def slot_pose(self, role: str, t: float) -> tuple[float, float, float]:
+        """`Plan.slot_pose`, remembered."""
+        pose: tuple[float, float, float] | None
+        if type(t) is not float:  # True == 1.0: only floats are remembered
+            pose = self.plan.slot_pose(role, t)
+            return pose
+        key = (role, t)
+        pose = self._poses.get(key)
+        if pose is None:
+            pose = self.plan.slot_pose(role, t)
+            if len(self._poses) >= REMEMBERED:
+                self._poses.clear()
+            self._poses[key] = pose
+        return pose
+
+    def slot_twist(self, role: str, t: float) -> tuple[float, float]:
+        """`Plan.slot_twist`, remembered."""
+        twist: tuple[float, float] | None
+        if type(t) is not float:
+            twist = self.plan.slot_twist(role, t)
+            return twist
+        key = (role, t)
+        twist = self._twists.get(key)
+        if twist is None:
+            twist = self.plan.slot_twist(role, t)
+            if len(self._twists) >= REMEMBERED:
+                self._twists.clear()
+            self._twists[key] = twist
+        return twist
