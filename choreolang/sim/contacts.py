@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -58,6 +58,11 @@ class _Others:
     names: tuple[str, ...]
     moving: int
     """How many of the last entries move (the spectators)."""
+    edge: FloatArray = field(init=False, repr=False)
+    """end − start (S, 2)."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "edge", self.end - self.start)
 
 
 def _point_segment_distance(
@@ -152,7 +157,7 @@ class ContactMonitor:
         return bound
 
     def _other_bounds(self, poses: FloatArray, others: _Others) -> FloatArray:
-        e = others.end - others.start
+        e = others.edge
         d = _point_segment_distance(
             poses[:, 0:1], poses[:, 1:2], others.start[:, 0], others.start[:, 1], e[:, 0], e[:, 1]
         )

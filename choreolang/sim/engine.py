@@ -301,9 +301,8 @@ class Simulation:
         present = ws.present(wt)
         spectators = ws.spectator_positions(wt)
         poses = self.body.poses
-        for i, rt in enumerate(self.runtimes):
-            x, y, th = poses[i]
-            rt.on_pose(t + offsets[i], float(x), float(y), float(th))
+        for i, (x, y, th) in enumerate(poses.tolist()):
+            self.runtimes[i].on_pose(t + offsets[i], x, y, th)
         if t + 1e-9 >= self._next_scan_s:
             self._scan(t, poses, present, spectators)
             self._next_scan_s += self.lidar.period_s
@@ -324,8 +323,8 @@ class Simulation:
                 self.trace.events.append((t, rt.role, event))
         self.last_outputs = outputs
         self._note_starts()
-        self._record(t, outputs, spectators, present)
         commands = np.array([(o.command.v_m_s, o.command.omega_rad_s) for o in outputs])
+        self._record(t, outputs, commands, spectators, present)
         motion = self.body.advance(commands, cfg.control_period_s, cfg.substeps)
         t_next = t + cfg.control_period_s
         after = ws.spectator_positions(self.world_time(t_next))
@@ -386,6 +385,7 @@ class Simulation:
         self,
         t: float,
         outputs: list[StepOutput],
+        commands: FloatArray,
         spectators: FloatArray,
         present: tuple[bool, ...],
     ) -> None:
@@ -402,7 +402,7 @@ class Simulation:
                 ]
             )
         )
-        tr.commands.append(np.array([(o.command.v_m_s, o.command.omega_rad_s) for o in outputs]))
+        tr.commands.append(commands)
         tr.modes.append([MODE_CODE[o.record.mode] for o in outputs])
         tr.blocked.append([o.record.blocked for o in outputs])
         tr.spectators.append(spectators)

@@ -155,7 +155,7 @@ class Kinematics:
     def advance(self, commands: Any, period_s: float, substeps: int) -> Motion:
         """Execute `commands` (R, 2) of (v, ω) over `period_s`, in `substeps` sub-steps."""
         u = np.asarray(commands, dtype=float).reshape(self.count, 2)
-        if not np.all(np.isfinite(u)):
+        if not np.isfinite(u).all():
             raise ValueError("velocity commands must be finite")
         cfg = self.config
         start = self.poses
@@ -166,8 +166,12 @@ class Kinematics:
         if cfg.lag_s <= 0.0:
             executed = u if noise is None else u + noise
             v, w = executed[:, 0], executed[:, 1]
-            dx, dy = _arc_displacement(start[:, 2], v * period_s, w * period_s)
-            end = np.stack([start[:, 0] + dx, start[:, 1] + dy, start[:, 2] + w * period_s], 1)
+            turn = w * period_s
+            dx, dy = _arc_displacement(start[:, 2], v * period_s, turn)
+            end: FloatArray = np.empty((self.count, 3))
+            np.add(start[:, 0], dx, out=end[:, 0])
+            np.add(start[:, 1], dy, out=end[:, 1])
+            np.add(start[:, 2], turn, out=end[:, 2])
             self.velocities = u.copy()
             speed = np.abs(v)
             reach = (speed + self.half_diagonals_m * np.abs(w)) * period_s

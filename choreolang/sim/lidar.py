@@ -163,6 +163,9 @@ def footprint_segments(
     )
 
 
+_NEXT_CORNER = np.array([1, 2, 3, 0])
+
+
 class Footprints:
     """The footprints of a fleet as LIDAR segments, rebuilt cheaply for every scan."""
 
@@ -183,7 +186,7 @@ class Footprints:
         corners[..., 1] = poses[:, 1:2] + s * lx + c * ly
         return Segments(
             corners.reshape(-1, 2),
-            np.roll(corners, -1, axis=1).reshape(-1, 2),
+            corners[:, _NEXT_CORNER].reshape(-1, 2),  # each edge ends at the next corner
             self._height,
             self._owner,
             self._facing,
@@ -240,8 +243,8 @@ class Scan:
         points = np.empty((n_robots, n_rays, n_classes, 2), np.float32)
         np.multiply(nearest, cos_t[None, :, None], out=points[..., 0])
         np.multiply(nearest, sin_t[None, :, None], out=points[..., 1])
-        z32 = z.astype(np.float32)
-        return [LayeredScan(points[r], z32, taller) for r in range(n_robots)]
+        scans: list[LayeredScan] = LayeredScan.fleet(points, z.astype(np.float32), taller)
+        return scans
 
     def clouds(self) -> list[NDArray[np.float32]]:
         """Every robot's cloud: (N · J, 3) float32 x, y, z in its base_link at the scan's pose,
@@ -289,7 +292,7 @@ def cast(
     qx = segments.start[None, :, 0] - poses[:, 0:1]  # (R, S)
     qy = segments.start[None, :, 1] - poses[:, 1:2]
     # Cull the robot's own body and segments out of range (nearest point farther).
-    along = np.clip(-(qx * edge[:, 0] + qy * edge[:, 1]) / edge_sq, 0.0, 1.0)
+    along = np.minimum(np.maximum(-(qx * edge[:, 0] + qy * edge[:, 1]) / edge_sq, 0.0), 1.0)
     cx = qx + along * edge[:, 0]
     cy = qy + along * edge[:, 1]
     keep = cx * cx + cy * cy <= config.range_max_m**2
@@ -312,7 +315,7 @@ def cast(
     width = np.abs(span)
     first = np.ceil(rel / delta - 1e-9).astype(np.int64)
     count = np.floor((rel + width) / delta + 1e-9).astype(np.int64) - first + 1
-    np.clip(count, 0, n_rays, out=count)
+    np.minimum(np.maximum(count, 0, out=count), n_rays, out=count)
     # A segment through the robot's own position subtends half the sky either way: all rays.
     through = width > math.pi - 1e-9
     if through.any():

@@ -58,7 +58,7 @@ class Delivery(NamedTuple, Generic[Payload]):
 class _Batch(Generic[Payload]):
     """The copies of one broadcast still in flight."""
 
-    __slots__ = ("arrivals", "first", "payload", "recipients", "sender", "sequence")
+    __slots__ = ("_arrivals", "first", "payload", "recipients", "sender", "sequence")
 
     def __init__(
         self,
@@ -66,14 +66,26 @@ class _Batch(Generic[Payload]):
         sender: str,
         payload: Payload,
         recipients: list[str],
-        arrivals: NDArray[np.float64],
+        arrivals: NDArray[np.float64] | float,
     ) -> None:
+        """`arrivals`: each copy's arrival time, or one time for all."""
         self.sequence = sequence
         self.sender = sender
         self.payload = payload
         self.recipients = recipients
-        self.arrivals = arrivals
-        self.first = float(arrivals.min())
+        if isinstance(arrivals, float):
+            self._arrivals: NDArray[np.float64] | None = None
+            self.first = arrivals
+        else:
+            self._arrivals = arrivals
+            self.first = float(arrivals.min())
+
+    @property
+    def arrivals(self) -> NDArray[np.float64]:
+        """Each copy's arrival time."""
+        if self._arrivals is None:
+            self._arrivals = np.full(len(self.recipients), self.first)
+        return self._arrivals
 
 
 class Network(Generic[Payload]):
@@ -95,21 +107,26 @@ class Network(Generic[Payload]):
         if n == 0:
             return
         self.sent += n
+        if not (cfg.loss > 0.0 or cfg.jitter_s > 0.0 or cfg.duplication > 0.0):
+            # A perfect network: every copy arrives at once, after the delay.
+            arrival = t_s + cfg.delay_s
+            self._batches.append(_Batch(self._sequence, sender, payload, recipients, arrival))
+            self._sequence += 1
+            return
         arrivals = np.full(n, t_s + cfg.delay_s)
-        if cfg.loss > 0.0 or cfg.jitter_s > 0.0 or cfg.duplication > 0.0:
-            lost, jitter, dup, dup_jitter = self.rng.random((4, n))
-            arrivals += jitter * cfg.jitter_s
-            kept = lost >= cfg.loss
-            twice = kept & (dup < cfg.duplication)
-            self.lost += int(n - kept.sum())
-            self.duplicated += int(twice.sum())
-            index = np.concatenate([np.nonzero(kept)[0], np.nonzero(twice)[0]])
-            arrivals = np.concatenate(
-                [arrivals[kept], t_s + cfg.delay_s + dup_jitter[twice] * cfg.jitter_s]
-            )
-            recipients = [recipients[i] for i in index]
-            if not recipients:
-                return
+        lost, jitter, dup, dup_jitter = self.rng.random((4, n))
+        arrivals += jitter * cfg.jitter_s
+        kept = lost >= cfg.loss
+        twice = kept & (dup < cfg.duplication)
+        self.lost += int(n - kept.sum())
+        self.duplicated += int(twice.sum())
+        index = np.concatenate([np.nonzero(kept)[0], np.nonzero(twice)[0]])
+        arrivals = np.concatenate(
+            [arrivals[kept], t_s + cfg.delay_s + dup_jitter[twice] * cfg.jitter_s]
+        )
+        recipients = [recipients[i] for i in index]
+        if not recipients:
+            return
         self._batches.append(_Batch(self._sequence, sender, payload, recipients, arrivals))
         self._sequence += 1
 
@@ -169,4 +186,4 @@ class Network(Generic[Payload]):
     @property
     def in_flight(self) -> int:
         """Copies not yet delivered."""
-        return sum(len(b.arrivals) for b in self._batches)
+        return sum(len(b.recipients) for b in self._batches)

@@ -24,6 +24,12 @@ class SharedPlan:
 
     def __init__(self, plan: Plan) -> None:
         self.plan = plan
+        # What the runtimes read often, as plain attributes (the plan never changes).
+        self.roles = plan.roles
+        self.robots = plan.robots
+        self.duration = plan.duration
+        self.digest = plan.digest
+        self.events = plan.events
         self._poses: dict[tuple[str, float], tuple[float, float, float]] = {}
         self._twists: dict[tuple[str, float], tuple[float, float]] = {}
 

@@ -15,7 +15,7 @@ simulators. Python 3.8 and numpy only, like the rest of the runtime.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Tuple
+from typing import TYPE_CHECKING, Any, Dict, List, Tuple
 
 import numpy as np
 
@@ -59,6 +59,31 @@ class LayeredScan:
         self.layer_z = z
         self.layer_class = classes.astype(np.int64)
 
+    @classmethod
+    def fleet(
+        cls, points_xy: NDArray[Any], layer_z: NDArray[Any], layer_class: Any
+    ) -> List[LayeredScan]:
+        """The scans of several LIDARs at once: `points_xy` (R, N, H, 2), one scan per first
+        index, all with the same layers (checked once, not per robot)."""
+        points = np.asarray(points_xy)
+        if points.ndim != 4:
+            raise RuntimeInputError(
+                "a fleet's layered scans must have shape (robots, rays, classes, 2), got {}".format(
+                    points.shape
+                )
+            )
+        if len(points) == 0:
+            return []
+        first = cls(points[0], layer_z, layer_class)
+        out = [first]
+        for r in range(1, len(points)):
+            scan = cls.__new__(cls)
+            scan.points_xy = points[r]
+            scan.layer_z = first.layer_z
+            scan.layer_class = first.layer_class
+            out.append(scan)
+        return out
+
     def __len__(self) -> int:
         """The number of points of the cloud it stands for."""
         return int(self.points_xy.shape[0] * self.layer_z.shape[0])
@@ -81,25 +106,48 @@ class LayeredScan:
         square of half side `half_size_m` and the height band, each once with its number of
         occurrences, in the cloud's order; `np.repeat(points_xy, counts, axis=0)` is exactly
         `safety.crop_cloud` of the cloud. The same float32 comparisons as crop_cloud's."""
+        run_class, every = self._runs(min_height_m, max_height_m)
+        n_rays = self.points_xy.shape[0]
+        candidates = np.take(self.points_xy, run_class, axis=1).reshape(n_rays * len(run_class), 2)
+        # |x| ≤ h is x ≤ h and x ≥ −h exactly (NaN fails both).
+        inside = np.abs(candidates) <= half_size_m
+        keep = inside[:, 0] & inside[:, 1]
+        points: NDArray[Any] = np.compress(keep, candidates, axis=0)
+        counts: NDArray[Any] = np.compress(keep, every)
+        return points, counts
+
+    def _runs(self, min_height_m: float, max_height_m: float) -> Tuple[NDArray[Any], NDArray[Any]]:
+        """(classes, counts): the runs of consecutive layers in the height band that show the
+        same class — one point per ray each — and every candidate point's count (by ray, then
+        by run). The same for every scan of a LIDAR, so remembered."""
         z = self.layer_z
+        n_rays = self.points_xy.shape[0]
+        key = (z.tobytes(), self.layer_class.tobytes(), min_height_m, max_height_m, n_rays)
+        known = _RUNS.get(key)
+        if known is not None:
+            return known
         band = z >= min_height_m
         band &= z <= max_height_m
-        shown = self.layer_class[band]
-        # Consecutive layers in the band showing the same class: one run, one point per ray.
-        if len(shown):
-            starts = np.concatenate(([0], np.nonzero(shown[1:] != shown[:-1])[0] + 1))
-            run_class = shown[starts]
-            run_count = np.diff(np.append(starts, len(shown)))
-        else:
-            run_class = run_count = np.empty(0, np.int64)
-        candidates = self.points_xy[:, run_class, :].reshape(-1, 2)
-        x = candidates[:, 0]
-        y = candidates[:, 1]
-        h = half_size_m
-        keep = x <= h
-        keep &= x >= -h
-        keep &= y <= h
-        keep &= y >= -h
-        points: NDArray[Any] = np.compress(keep, candidates, axis=0)
-        counts: NDArray[Any] = np.compress(keep, np.tile(run_count, self.points_xy.shape[0]))
-        return points, counts
+        run_class: List[int] = []
+        run_count: List[int] = []
+        shows = self.layer_class.tolist()
+        for j, inside in enumerate(band.tolist()):
+            if not inside:
+                continue
+            shown = shows[j]
+            if run_class and run_class[-1] == shown:
+                run_count[-1] += 1
+            else:
+                run_class.append(shown)
+                run_count.append(1)
+        every = np.empty((n_rays, len(run_count)), np.int64)
+        every[:] = run_count
+        runs = (np.array(run_class, np.int64), every.reshape(-1))
+        if len(_RUNS) >= 64:
+            _RUNS.clear()
+        _RUNS[key] = runs
+        return runs
+
+
+_RUNS: Dict[Tuple[bytes, bytes, float, float, int], Tuple[NDArray[Any], NDArray[Any]]] = {}
+"""`LayeredScan._runs` of the layer arrangements seen."""

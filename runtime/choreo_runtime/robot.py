@@ -49,6 +49,7 @@ more than 0.3 m or 10° from its start slot refuses to start, saying how far off
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Dict, List, Optional, Sequence, Tuple, Union
@@ -92,6 +93,9 @@ from .safety import (
     gate,
 )
 from .sync import StartSync, SyncConfig, SyncMessage, SyncPhase
+
+NO_OBSTACLE = SafetyState()
+"""The safety state of a robot without a pose (frozen: one for all)."""
 
 
 class Mode:
@@ -310,6 +314,7 @@ class RobotRuntime:
         self._last_step_s: Optional[float] = None
         self._last_state_s: Optional[float] = None
         self._events_done_to: Optional[float] = None
+        self._event_times = [event.t_s for event in plan.events]  # in time order
         half_l, half_w = 0.5 * self.spec.length_m, 0.5 * self.spec.width_m
         self._half_diagonal_m = math.hypot(half_l, half_w)
         # Teammates reported (in the plan frame) farther than this cannot reach the crop
@@ -331,14 +336,15 @@ class RobotRuntime:
     def on_pose(self, t: float, x: float, y: float, theta: float) -> None:
         """The robot's pose at `t` in the world frame (a successful TF lookup)."""
         t = check_time("pose time", t)
-        values = (x, y, theta)
         try:
-            numbers = tuple(float(v) for v in values)
+            numbers = (float(x), float(y), float(theta))
         except (TypeError, ValueError):
             raise RuntimeInputError(
-                "pose must be three numbers (x_m, y_m, theta_rad), got {!r}".format(values)
+                "pose must be three numbers (x_m, y_m, theta_rad), got {!r}".format((x, y, theta))
             ) from None
-        if not all(math.isfinite(v) for v in numbers):
+        if not (
+            math.isfinite(numbers[0]) and math.isfinite(numbers[1]) and math.isfinite(numbers[2])
+        ):
             self.on_pose_failure(t, "non-finite pose {!r}".format(numbers))
             return
         self.history.add(t, (numbers[0], numbers[1], wrap_angle(numbers[2])))
@@ -570,7 +576,7 @@ class RobotRuntime:
         if self.mode == Mode.RUNNING and pose is not None and slot is not None:
             desired = self._follow(t, pose_t, pose, slot)
 
-        safety_state = SafetyState()
+        safety_state = NO_OBSTACLE
         if pose is not None:
             v_meas = self.history.speed(pose_t) or 0.0
             last_v = self._last_command.v_m_s
@@ -692,6 +698,9 @@ class RobotRuntime:
         if now <= since:
             return []
         self._events_done_to = now
+        first = bisect.bisect_right(self._event_times, since)
+        if first == len(self._event_times) or self._event_times[first] > now:
+            return []  # no event of any role in (since, now]
         out = []
         for event in self.plan.events_between(since, now, self.role):
             if event.kind == "say" and event.text:

@@ -386,6 +386,18 @@ class SafetyMonitor:
         self.state = SafetyState()
         # Speed (signed) the flags were last decided on; process_cloud re-uses it.
         self._speed_m_s = 0.0
+        # The last shifted points and lane distances: a step right after a cloud's arrival
+        # asks again at the same pose (the simulator's steps do, every time).
+        self._shifted: Tuple[Optional[ObstacleCloud], Optional[Pose], Optional[NDArray[Any]]] = (
+            None,
+            None,
+            None,
+        )
+        self._lanes: Tuple[Optional[NDArray[Any]], float, Tuple[float, float]] = (
+            None,
+            0.0,
+            (math.inf, math.inf),
+        )
 
     def limit_front(self, speed_m_s: float) -> float:
         """Front stop distance (m) at forward speed `speed_m_s`."""
@@ -442,6 +454,7 @@ class SafetyMonitor:
             masked = len(cropped) - len(kept)
         else:
             masked = int(counts.sum()) - int(kept_counts.sum())
+        kept.flags.writeable = False  # the cloud's points are shared with what it hands out
         self.cloud = cloud = ObstacleCloud(
             stamp_s, arrival_s, pose_at_stamp, kept, n_input, masked, kept_counts
         )
@@ -458,10 +471,16 @@ class SafetyMonitor:
             return np.empty((0, 2), dtype=np.float32)
         if cloud.pose_at_stamp is None or pose_now is None:
             return cloud.points_xy
+        known_cloud, known_pose, known_points = self._shifted
+        if known_cloud is cloud and known_pose == pose_now and known_points is not None:
+            return known_points
         shift = relative(pose_now, cloud.pose_at_stamp)
         if shift == (0.0, 0.0, 0.0):
             return cloud.points_xy
-        return transform_points(shift, cloud.points_xy)
+        points = transform_points(shift, cloud.points_xy)
+        points.flags.writeable = False  # handed out again: nobody may change it
+        self._shifted = (cloud, pose_now, points)
+        return points
 
     def assess(
         self, pose_now: Optional[Pose], v_now_m_s: float, t_s: Optional[float] = None
@@ -484,7 +503,12 @@ class SafetyMonitor:
     def _decide(self, points_now: NDArray[Any], v_m_s: float, age_s: float) -> SafetyState:
         cfg = self.config
         side_m = self.side_margin(age_s)
-        front_m, rear_m = lane_distances(points_now, self.length_m, self.width_m, side_m)
+        known_points, known_side, known_lanes = self._lanes
+        if known_points is points_now and known_side == side_m:
+            front_m, rear_m = known_lanes
+        else:
+            front_m, rear_m = lane_distances(points_now, self.length_m, self.width_m, side_m)
+            self._lanes = (points_now, side_m, (front_m, rear_m))
         front_limit = self.limit_front(max(v_m_s, 0.0))
         rear_limit = self.limit_rear(max(-v_m_s, 0.0))
         release_front = self.limit_front(self.v_max_m_s) + cfg.release_margin_m
