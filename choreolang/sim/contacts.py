@@ -60,18 +60,37 @@ class _Others:
     """How many of the last entries move (the spectators)."""
     edge: FloatArray = field(init=False, repr=False)
     """end − start (S, 2)."""
+    single_kind: str | None = field(init=False, repr=False)
+    """The kind of every entry when they are all of one kind (None: mixed, or none)."""
+
+    safe_length_sq: FloatArray = field(init=False, repr=False)
+    """Squared length of each segment, 1 for a point (`_point_segment_distance`)."""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "edge", self.end - self.start)
+        edge = self.end - self.start
+        object.__setattr__(self, "edge", edge)
+        length_sq = edge[:, 0] * edge[:, 0] + edge[:, 1] * edge[:, 1]
+        object.__setattr__(self, "safe_length_sq", np.where(length_sq > 0.0, length_sq, 1.0))
+        kinds = set(self.kind.tolist())
+        object.__setattr__(self, "single_kind", KINDS[kinds.pop()] if len(kinds) == 1 else None)
 
 
 def _point_segment_distance(
-    px: FloatArray, py: FloatArray, ax: FloatArray, ay: FloatArray, ex: FloatArray, ey: FloatArray
+    px: FloatArray,
+    py: FloatArray,
+    ax: FloatArray,
+    ay: FloatArray,
+    ex: FloatArray,
+    ey: FloatArray,
+    safe: FloatArray | None = None,
 ) -> FloatArray:
-    """Distance of points (R, 1) to segments a + u·e (S,), as (R, S)."""
-    length_sq = ex * ex + ey * ey
-    safe = np.where(length_sq > 0.0, length_sq, 1.0)
-    u = np.clip(((px - ax) * ex + (py - ay) * ey) / safe, 0.0, 1.0)
+    """Distance of points (R, 1) to segments a + u·e (S,), as (R, S); `safe`: the segments'
+    squared lengths with 1 for a point (computed when not given)."""
+    if safe is None:
+        length_sq = ex * ex + ey * ey
+        safe = np.where(length_sq > 0.0, length_sq, 1.0)
+    # min(max(·)) is np.clip but for the sign of a zero, which no distance shows.
+    u = np.minimum(np.maximum(((px - ax) * ex + (py - ay) * ey) / safe, 0.0), 1.0)
     distance: FloatArray = np.hypot(px - (ax + u * ex), py - (ay + u * ey))
     return distance
 
@@ -95,6 +114,8 @@ class ContactMonitor:
         pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
         self.pair_a = np.array([p[0] for p in pairs], dtype=np.int64)
         self.pair_b = np.array([p[1] for p in pairs], dtype=np.int64)
+        self._half_diagonal_a = self.half_diagonal[self.pair_a]
+        self._half_diagonal_b = self.half_diagonal[self.pair_b]
         self.clearance: dict[str, float] = {}
         """Smallest distance seen per kind of neighbour: robots, walls, obstacles, spectators
         (absent: there is none)."""
@@ -153,13 +174,19 @@ class ContactMonitor:
     def _pair_bounds(self, poses: FloatArray) -> FloatArray:
         a, b = self.pair_a, self.pair_b
         centre = np.hypot(poses[a, 0] - poses[b, 0], poses[a, 1] - poses[b, 1])
-        bound: FloatArray = centre - self.half_diagonal[a] - self.half_diagonal[b]
+        bound: FloatArray = centre - self._half_diagonal_a - self._half_diagonal_b
         return bound
 
     def _other_bounds(self, poses: FloatArray, others: _Others) -> FloatArray:
         e = others.edge
         d = _point_segment_distance(
-            poses[:, 0:1], poses[:, 1:2], others.start[:, 0], others.start[:, 1], e[:, 0], e[:, 1]
+            poses[:, 0:1],
+            poses[:, 1:2],
+            others.start[:, 0],
+            others.start[:, 1],
+            e[:, 0],
+            e[:, 1],
+            others.safe_length_sq,
         )
         bound: FloatArray = d - self.half_diagonal[:, None] - others.radius[None, :]
         return bound
@@ -216,6 +243,14 @@ class ContactMonitor:
         value = float(values.min())
         if value < self.clearance.get(kind, math.inf):
             self.clearance[kind] = value
+
+    def _note_kinds(self, others: _Others, segs: IntArray, values: FloatArray) -> None:
+        """Note `values` (rows: the entries `segs` of `others`) under their kinds."""
+        if others.single_kind is not None:
+            self._note(others.single_kind, values)
+            return
+        for code, kind in enumerate(KINDS):
+            self._note(kind, values[others.kind[segs] == code])
 
     # --- one period ------------------------------------------------------------------------
 
@@ -312,8 +347,7 @@ class ContactMonitor:
                 others.end[segs],
                 others.radius[segs],
             )
-            for code, kind in enumerate(KINDS):
-                self._note(kind, at_end[others.kind[segs] == code])
+            self._note_kinds(others, segs, at_end)
             bound[robots, segs] = at_end
         possible = self._prev_others + bound <= reach
         self._prev_others = bound
@@ -334,8 +368,7 @@ class ContactMonitor:
             start[moving] = path
             end[moving] = path
         d = self._other_exact(poses, robots, start, end, others.radius[segs])
-        for code, kind in enumerate(KINDS):
-            self._note(kind, d[others.kind[segs] == code])
+        self._note_kinds(others, segs, d)
         vel = motion.sub_velocities(robots)
         for p in np.nonzero((d <= 0.0).any(axis=1))[0]:
             k = int(np.nonzero(d[p] <= 0.0)[0][0])

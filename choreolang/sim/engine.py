@@ -44,6 +44,7 @@ from choreolang.sim.contacts import Contact, ContactMonitor
 from choreolang.sim.kinematics import ActuatorConfig, Kinematics
 from choreolang.sim.lidar import (
     Footprints,
+    FootprintsAfter,
     LidarConfig,
     Scan,
     Segments,
@@ -253,6 +254,7 @@ class Simulation:
             self.network_config, int(rng.integers(2**63))
         )
         self._footprints = Footprints(self.lengths, self.widths, self.heights)
+        self._fixed_and_footprints: dict[tuple[bool, ...], FootprintsAfter] = {}
         self.contacts = ContactMonitor(self.roles, self.lengths, self.widths, self.world_state)
         ws = self.world_state
         self._height_classes = height_classes(
@@ -336,14 +338,23 @@ class Simulation:
         self, t: float, poses: FloatArray, present: tuple[bool, ...], spectators: FloatArray
     ) -> None:
         ws = self.world_state
-        segments = Segments.concat(
-            [
-                ws.static_segments(present),
-                ws.spectator_segments(spectators),
-                self._footprints.segments(poses),
-            ]
-        )
-        scan = cast(poses, segments, self.lidar, self._height_classes)
+        tables = None
+        if len(spectators):
+            segments = Segments.concat(
+                [
+                    ws.static_segments(present),
+                    ws.spectator_segments(spectators),
+                    self._footprints.segments(poses),
+                ]
+            )
+        else:
+            fixed = self._fixed_and_footprints.get(present)
+            if fixed is None:
+                fixed = self._footprints.behind(ws.static_segments(present))
+                self._fixed_and_footprints[present] = fixed
+            segments = fixed.at(poses)
+            tables = fixed.tables(self._height_classes)
+        scan = cast(poses, segments, self.lidar, self._height_classes, tables)
         self.last_scan = scan
         arrival = t + self.lidar.latency_s
         for i, cloud in enumerate(scan.layered()):

@@ -176,14 +176,18 @@ class Footprints:
         self._owner = np.repeat(np.arange(n, dtype=np.int64), 4)
         self._facing = np.full(4 * n, -1, np.int64)
 
-    def segments(self, poses: FloatArray) -> Segments:
-        """The four edges of every footprint at `poses` (R, 3), owned by its robot."""
+    def _corners(self, poses: FloatArray) -> FloatArray:
         c = np.cos(poses[:, 2])[:, None]
         s = np.sin(poses[:, 2])[:, None]
         lx, ly = self._local[..., 0], self._local[..., 1]
         corners = np.empty_like(self._local)
         corners[..., 0] = poses[:, 0:1] + c * lx - s * ly
         corners[..., 1] = poses[:, 1:2] + s * lx + c * ly
+        return corners
+
+    def segments(self, poses: FloatArray) -> Segments:
+        """The four edges of every footprint at `poses` (R, 3), owned by its robot."""
+        corners = self._corners(poses)
         return Segments(
             corners.reshape(-1, 2),
             corners[:, _NEXT_CORNER].reshape(-1, 2),  # each edge ends at the next corner
@@ -191,6 +195,51 @@ class Footprints:
             self._owner,
             self._facing,
         )
+
+    def behind(self, static: Segments) -> FootprintsAfter:
+        """`static`'s segments followed by the footprints' (`Segments.concat` of the two),
+        with storage that `FootprintsAfter.at` refills for every scan."""
+        n = len(static)
+        start = np.empty((n + len(self._height), 2))
+        end = np.empty_like(start)
+        start[:n] = static.start
+        end[:n] = static.end
+        segments = Segments(
+            start,
+            end,
+            np.concatenate([static.height_m, self._height]),
+            np.concatenate([static.owner, self._owner]),
+            np.concatenate([static.facing, self._facing]),
+        )
+        return FootprintsAfter(self, n, segments)
+
+
+class FootprintsAfter:
+    """Fixed segments followed by a fleet's footprints, in storage reused for every scan (so
+    that what depends only on the segments' heights and owners is worked out once)."""
+
+    def __init__(self, footprints: Footprints, n_fixed: int, segments: Segments) -> None:
+        self._footprints = footprints
+        self._n_fixed = n_fixed
+        self._segments = segments
+        self._tables: dict[bytes, SegmentTables] = {}
+
+    def tables(self, classes_m: FloatArray) -> SegmentTables:
+        """The segments' `SegmentTables` for the fleet and height classes `classes_m`."""
+        key = classes_m.tobytes()
+        known = self._tables.get(key)
+        if known is None:
+            known = SegmentTables.of(self._segments, len(self._footprints._local), classes_m)
+            self._tables[key] = known
+        return known
+
+    def at(self, poses: FloatArray) -> Segments:
+        """The segments with the footprints at `poses` (valid until the next call)."""
+        corners = self._footprints._corners(poses)
+        n = self._n_fixed
+        self._segments.start[n:] = corners.reshape(-1, 2)
+        self._segments.end[n:] = corners[:, _NEXT_CORNER].reshape(-1, 2)
+        return self._segments
 
 
 @dataclass(frozen=True)
@@ -217,11 +266,7 @@ class Scan:
 
     def layer_heights_m(self) -> FloatArray:
         """Heights of the extruded layers: 0, step, 2·step, … up to the tallest surface."""
-        if len(self.heights_m) == 0:
-            return np.empty(0)
-        step = self.config.layer_step_m
-        count = math.floor(float(self.heights_m[0]) / step + 1e-9) + 1
-        return np.arange(count, dtype=np.float64) * step
+        return _layer_heights(self.heights_m, self.config.layer_step_m)
 
     def layered(self) -> list[LayeredScan]:
         """Every robot's scan extruded in layers, in the compact form the runtime takes
@@ -230,20 +275,18 @@ class Scan:
         without a return), and per layer the class it shows — a layer at height z shows the
         nearest surface at least z tall."""
         n_robots, n_rays, n_classes = self.ranges.shape
-        z = self.layer_heights_m()
         if n_classes == 0:
             none = np.empty((n_rays, 0, 2), np.float32)
             return [LayeredScan(none, np.empty(0, np.float32), []) for _ in range(n_robots)]
         # Nearest surface at least as tall as each class: cumulative minimum from the tallest.
         nearest = np.minimum.accumulate(self.ranges, axis=2).astype(np.float32)
         nearest[np.isinf(nearest)] = np.nan
-        # Layer z sees the nearest surface with height ≥ z: the lowest such class.
-        taller = (self.heights_m[None, :] >= z[:, None] - 1e-9).sum(axis=1) - 1
+        z32, taller = _layers(tuple(self.heights_m.tolist()), self.config.layer_step_m)
         cos_t, sin_t = _ray_directions(n_rays)
         points = np.empty((n_robots, n_rays, n_classes, 2), np.float32)
         np.multiply(nearest, cos_t[None, :, None], out=points[..., 0])
         np.multiply(nearest, sin_t[None, :, None], out=points[..., 1])
-        scans: list[LayeredScan] = LayeredScan.fleet(points, z.astype(np.float32), taller)
+        scans: list[LayeredScan] = LayeredScan.fleet(points, z32, taller)
         return scans
 
     def clouds(self) -> list[NDArray[np.float32]]:
@@ -252,6 +295,27 @@ class Scan:
         without a return is NaN (the runtime's crop drops those, as it does on the robots).
         Each cloud is a view of column-major storage, so that its columns are contiguous."""
         return [scan.cloud() for scan in self.layered()]
+
+
+def _layer_heights(heights_m: FloatArray, step_m: float) -> FloatArray:
+    if len(heights_m) == 0:
+        return np.empty(0)
+    count = math.floor(float(heights_m[0]) / step_m + 1e-9) + 1
+    return np.arange(count, dtype=np.float64) * step_m
+
+
+@functools.lru_cache(maxsize=8)
+def _layers(heights_m: tuple[float, ...], step_m: float) -> tuple[NDArray[np.float32], IntArray]:
+    """(heights (J,) float32, class shown (J,)) of the layers over classes `heights_m`
+    (tallest first): a layer at height z shows the nearest surface at least z tall, the
+    lowest class that tall."""
+    heights = np.array(heights_m, dtype=np.float64)
+    z = _layer_heights(heights, step_m)
+    taller: IntArray = (heights[None, :] >= z[:, None] - 1e-9).sum(axis=1) - 1
+    z32 = z.astype(np.float32)
+    z32.flags.writeable = False  # shared by every scan
+    taller.flags.writeable = False
+    return z32, taller
 
 
 @functools.lru_cache(maxsize=8)
@@ -266,16 +330,40 @@ def height_classes(heights_m: FloatArray) -> FloatArray:
     return classes
 
 
+@dataclass(frozen=True)
+class SegmentTables:
+    """What `cast` needs of segments' owners, sides and heights (not of where they are), for
+    R robots: worked out once for segments whose storage is reused (`FootprintsAfter`)."""
+
+    not_own: NDArray[np.bool_]
+    """(R, S): segment s is not robot r's own body."""
+    two_sided: NDArray[np.bool_]
+    """(1, S): seen from both sides."""
+    height_class: IntArray
+    """(S,) index of each segment's height among the classes."""
+
+    @staticmethod
+    def of(segments: Segments, n_robots: int, classes_m: FloatArray) -> SegmentTables:
+        """The tables of `segments` for `n_robots` robots and height classes `classes_m`."""
+        return SegmentTables(
+            segments.owner[None, :] != np.arange(n_robots)[:, None],
+            (segments.facing == 0)[None, :],
+            np.searchsorted(-classes_m, -segments.height_m),
+        )
+
+
 def cast(
     poses: FloatArray,
     segments: Segments,
     config: LidarConfig,
     classes_m: FloatArray | None = None,
+    tables: SegmentTables | None = None,
 ) -> Scan:
     """Cast the rays of robots at `poses` (R, 3) against `segments` (see the module docstring).
 
     Segments owned by robot r are invisible to robot r. `classes_m` (tallest first) must hold
-    every height of the segments; by default it is worked out from them.
+    every height of the segments; by default it is worked out from them. `tables`: the
+    segments' `SegmentTables` for these robots and classes, if known.
     """
     poses = np.asarray(poses, dtype=float).reshape(-1, 3)
     n_robots = len(poses)
@@ -296,10 +384,12 @@ def cast(
     cx = qx + along * edge[:, 0]
     cy = qy + along * edge[:, 1]
     keep = cx * cx + cy * cy <= config.range_max_m**2
-    keep &= segments.owner[None, :] != np.arange(n_robots)[:, None]
+    if tables is None:
+        tables = SegmentTables.of(segments, n_robots, heights)
+    keep &= tables.not_own
     # Back faces: the robot on the inner side of a solid body's edge (cross(e, robot − a)).
     side = qx * edge[:, 1] - qy * edge[:, 0]
-    keep &= (segments.facing == 0)[None, :] | (segments.facing[None, :] * side > 0.0)
+    keep &= tables.two_sided | (segments.facing[None, :] * side > 0.0)
     keep &= np.isfinite(edge_sq)[None, :]
     r_idx, s_idx = np.nonzero(keep)
     if len(r_idx) == 0:
@@ -337,7 +427,6 @@ def cast(
     valid &= u <= 1.0 + 1e-9
     valid &= t > config.range_min_m
     valid &= t <= config.range_max_m
-    height_class = np.searchsorted(-heights, -segments.height_m)
-    key = (r_idx[pair] * n_rays + ray) * n_classes + height_class[s_idx[pair]]
+    key = (r_idx[pair] * n_rays + ray) * n_classes + tables.height_class[s_idx[pair]]
     np.minimum.at(ranges, key[valid], t[valid])
     return Scan(poses, ranges.reshape(n_robots, n_rays, n_classes), heights, config)

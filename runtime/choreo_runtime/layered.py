@@ -108,12 +108,12 @@ class LayeredScan:
         `safety.crop_cloud` of the cloud. The same float32 comparisons as crop_cloud's."""
         run_class, every = self._runs(min_height_m, max_height_m)
         n_rays = self.points_xy.shape[0]
-        candidates = np.take(self.points_xy, run_class, axis=1).reshape(n_rays * len(run_class), 2)
+        candidates = self.points_xy.take(run_class, axis=1).reshape(n_rays * len(run_class), 2)
         # |x| ≤ h is x ≤ h and x ≥ −h exactly (NaN fails both).
         inside = np.abs(candidates) <= half_size_m
         keep = inside[:, 0] & inside[:, 1]
-        points: NDArray[Any] = np.compress(keep, candidates, axis=0)
-        counts: NDArray[Any] = np.compress(keep, every)
+        points: NDArray[Any] = candidates.compress(keep, axis=0)
+        counts: NDArray[Any] = every.compress(keep)
         return points, counts
 
     def _runs(self, min_height_m: float, max_height_m: float) -> Tuple[NDArray[Any], NDArray[Any]]:

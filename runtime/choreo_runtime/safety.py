@@ -282,9 +282,7 @@ def teammates_outside(
     if not teammates or len(points_xy) == 0:
         return None
     reach = crop_half_size_m * math.sqrt(2.0)
-    rows: List[Tuple[float, float]] = []
-    offsets: List[float] = []
-    limits: List[float] = []
+    rows: List[Tuple[float, float, float, float]] = []  # (frame row, offset, limit)
     for mate in teammates:
         tx, ty, tth = relative(pose_at_stamp, mate.pose)
         half_l = 0.5 * mate.length_m + margin_m
@@ -292,19 +290,16 @@ def teammates_outside(
         if math.hypot(tx, ty) > reach + math.hypot(half_l, half_w):
             continue  # entirely outside the crop square
         c, s = math.cos(tth), math.sin(tth)
-        rows += [(c, s), (-s, c)]
-        offsets += [-(c * tx + s * ty), s * tx - c * ty]
-        limits += [half_l, half_w]
+        rows += [(c, s, -(c * tx + s * ty), half_l), (-s, c, s * tx - c * ty, half_w)]
     if not rows:
         return None
-    dtype = points_xy.dtype
-    frame = np.array(rows, dtype=dtype)
-    uv = frame @ points_xy.T  # (2K, M)
-    uv += np.array(offsets, dtype=dtype)[:, None]
+    coefficients = np.array(rows, dtype=points_xy.dtype)  # one array: one conversion
+    uv = coefficients[:, :2] @ points_xy.T  # (2K, M)
+    uv += coefficients[:, 2:3]
     np.abs(uv, out=uv)
     # a − b ≤ 0 exactly when a ≤ b in IEEE arithmetic, so this is the plain box test.
-    uv -= np.array(limits, dtype=dtype)[:, None]
-    outside: NDArray[Any] = np.maximum(uv[0::2], uv[1::2]).min(axis=0) > 0.0
+    uv -= coefficients[:, 3:4]
+    outside: NDArray[Any] = np.minimum.reduce(np.maximum(uv[0::2], uv[1::2]), axis=0) > 0.0
     return outside
 
 
@@ -322,8 +317,8 @@ def lane_distances(
     half = 0.5 * length_m
     front = xl[xl >= 0.0]
     rear = xl[xl < 0.0]
-    front_m = max(float(front.min()) - half, 0.0) if len(front) else math.inf
-    rear_m = max(-float(rear.max()) - half, 0.0) if len(rear) else math.inf
+    front_m = max(float(np.minimum.reduce(front)) - half, 0.0) if len(front) else math.inf
+    rear_m = max(-float(np.maximum.reduce(rear)) - half, 0.0) if len(rear) else math.inf
     return front_m, rear_m
 
 
@@ -445,15 +440,15 @@ class SafetyMonitor:
                 cropped, pose_at_stamp, teammates, cfg.teammate_margin_m, cfg.crop_half_size_m
             )
             if outside is not None:
-                kept = np.compress(outside, cropped, axis=0)
+                kept = cropped.compress(outside, axis=0)
                 if counts is not None:
-                    kept_counts = np.compress(outside, counts)
+                    kept_counts = counts.compress(outside)
         else:
             pose_now = None
         if counts is None or kept_counts is None:
             masked = len(cropped) - len(kept)
         else:
-            masked = int(counts.sum()) - int(kept_counts.sum())
+            masked = int(np.add.reduce(counts)) - int(np.add.reduce(kept_counts))
         kept.flags.writeable = False  # the cloud's points are shared with what it hands out
         self.cloud = cloud = ObstacleCloud(
             stamp_s, arrival_s, pose_at_stamp, kept, n_input, masked, kept_counts
