@@ -14,8 +14,9 @@ Prints, on the machine printed first:
    robots' own runtime (`choreo_runtime`, what every robot runs) and in the simulator.
 2. 50 robots with LIDARs (a 5 × 10 `grid`, rows 2.6 m apart, 1.6 m spacing, driving a gentle
    S) in a 60 × 40 m hall (target ≥ 5×).
-3. Ray casting: rays per second, and scans (cast + 10 cm layered clouds) per second, for 4
-   and for 50 robots.
+3. Ray casting: rays per second, and scans per second (cast + the layered scans the
+   runtimes get, `Scan.layered`; and, for comparison, cast + the full 10 cm layered clouds
+   a real 3D LIDAR would give, `Scan.clouds`), for 4 and for 50 robots.
 4. IR-SIM (PyPI `ir-sim`) on the equivalent world — the same hall, 4 differential-drive robots
    of the same footprint, 256-beam LIDARs, 10 Hz — replaying the commands of run 1, and the
    ratio of the two speeds. IR-SIM runs in its own venv (default /tmp/irsim-venv/bin/python;
@@ -208,7 +209,7 @@ def breakdown(plan, world) -> dict[str, float]:
     for method in ("on_pose", "on_cloud", "step", "on_teammate_state", "on_sync_message"):
         wrap(RobotRuntime, method, "runtime")
     wrap(engine, "cast", "lidar: ray casting")
-    wrap(lidar.Scan, "clouds", "lidar: layered clouds")
+    wrap(lidar.Scan, "layered", "lidar: layered scans")
     wrap(contacts.ContactMonitor, "update", "contacts")
     wrap(engine.Kinematics, "advance", "kinematics")
     wrap(engine.Simulation, "step", "whole step")
@@ -268,6 +269,14 @@ def bench_fleet() -> None:
     )
 
 
+def per_call(make, reps: int) -> float:
+    """Seconds per call of `make()`, over `reps` calls."""
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        make()
+    return (time.perf_counter() - t0) / reps
+
+
 def bench_rays() -> None:
     print("3. Ray casting (cast, then 10 cm layers up to the 2 m walls):")
     config = LidarConfig()
@@ -288,10 +297,9 @@ def bench_rays() -> None:
         for _ in range(reps):
             scan = cast(poses, segments, config)
         t_cast = (time.perf_counter() - t0) / reps
-        t0 = time.perf_counter()
-        for _ in range(reps):
-            scan.clouds()
-        t_clouds = (time.perf_counter() - t0) / reps
+
+        t_layered = per_call(scan.layered, reps)
+        t_clouds = per_call(scan.clouds, reps)
         rays = n * config.rays
         row(
             f"{n} robots × {config.rays} rays, {len(segments)} segments: rays / s",
@@ -299,7 +307,12 @@ def bench_rays() -> None:
             f"({t_cast * 1e3:.2f} ms per scan of all robots)",
         )
         row(
-            f"{n} robots: scans with clouds / s (every robot)",
+            f"{n} robots: scans / s (every robot), as the runtimes get them",
+            f"{1 / (t_cast + t_layered):.0f}",
+            f"(layered scans {t_layered * 1e3:.2f} ms)",
+        )
+        row(
+            f"{n} robots: scans / s with the full layered clouds",
             f"{1 / (t_cast + t_clouds):.0f}",
             f"(clouds {t_clouds * 1e3:.2f} ms, {scan.clouds()[0].shape[0]} points each)",
         )

@@ -5,8 +5,8 @@ footprints out of its cloud), and at that plan time each teammate has evaluated 
 already, in its control step. On real robots those evaluations happen on different computers;
 in the simulator they happen in one process on one `Plan`, so they are remembered: the same
 role at the same plan time gives the same floats, so the robots' results are exactly those of
-evaluating afresh. Only the plan's public, pure functions `slot_pose` and `slot_twist` are
-remembered; everything else goes to the plan itself.
+evaluating afresh. Only the plan's public, pure function `slot_pose` is remembered; everything
+else goes to the plan itself.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ REMEMBERED = 4096
 
 
 class SharedPlan:
-    """`plan` with `slot_pose` and `slot_twist` remembered by (role, plan time)."""
+    """`plan` with `slot_pose` remembered by (role, plan time)."""
 
     def __init__(self, plan: Plan) -> None:
         self.plan = plan
@@ -30,8 +30,9 @@ class SharedPlan:
         self.duration = plan.duration
         self.digest = plan.digest
         self.events = plan.events
+        # Twists are asked for half a period ahead, never twice: nothing to remember.
+        self.slot_twist = plan.slot_twist
         self._poses: dict[tuple[str, float], tuple[float, float, float]] = {}
-        self._twists: dict[tuple[str, float], tuple[float, float]] = {}
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.plan, name)
@@ -50,18 +51,3 @@ class SharedPlan:
                 self._poses.clear()
             self._poses[key] = pose
         return pose
-
-    def slot_twist(self, role: str, t: float) -> tuple[float, float]:
-        """`Plan.slot_twist`, remembered."""
-        twist: tuple[float, float] | None
-        if type(t) is not float:
-            twist = self.plan.slot_twist(role, t)
-            return twist
-        key = (role, t)
-        twist = self._twists.get(key)
-        if twist is None:
-            twist = self.plan.slot_twist(role, t)
-            if len(self._twists) >= REMEMBERED:
-                self._twists.clear()
-            self._twists[key] = twist
-        return twist

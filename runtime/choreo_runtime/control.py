@@ -93,9 +93,13 @@ def clamp(value: float, low: float, high: float) -> float:
 
 def saturate(command: VelocityCommand, limits: Limits) -> VelocityCommand:
     """`command` with |v| ≤ v_max and |ω| ≤ w_max (each component clipped on its own)."""
-    return VelocityCommand(
-        clamp(command.v_m_s, -limits.v_max_m_s, limits.v_max_m_s),
-        clamp(command.omega_rad_s, -limits.w_max_rad_s, limits.w_max_rad_s),
+    return VelocityCommand(*_saturated(command.v_m_s, command.omega_rad_s, limits))
+
+
+def _saturated(v_m_s: float, omega_rad_s: float, limits: Limits) -> Tuple[float, float]:
+    return (
+        clamp(v_m_s, -limits.v_max_m_s, limits.v_max_m_s),
+        clamp(omega_rad_s, -limits.w_max_rad_s, limits.w_max_rad_s),
     )
 
 
@@ -103,11 +107,19 @@ def rate_limit(
     command: VelocityCommand, previous: VelocityCommand, limits: Limits, dt_s: float
 ) -> VelocityCommand:
     """`command` moved no further from `previous` than the acceleration limits allow in dt_s."""
+    return VelocityCommand(
+        *_rate_limited(command.v_m_s, command.omega_rad_s, previous, limits, dt_s)
+    )
+
+
+def _rate_limited(
+    v_m_s: float, omega_rad_s: float, previous: VelocityCommand, limits: Limits, dt_s: float
+) -> Tuple[float, float]:
     dv = limits.a_max_m_s2 * dt_s
     dw = limits.alpha_max_rad_s2 * dt_s
-    return VelocityCommand(
-        clamp(command.v_m_s, previous.v_m_s - dv, previous.v_m_s + dv),
-        clamp(command.omega_rad_s, previous.omega_rad_s - dw, previous.omega_rad_s + dw),
+    return (
+        clamp(v_m_s, previous.v_m_s - dv, previous.v_m_s + dv),
+        clamp(omega_rad_s, previous.omega_rad_s - dw, previous.omega_rad_s + dw),
     )
 
 
@@ -279,19 +291,16 @@ class TrackingController:
         g = self.gains
         e_x, e_y, e_th = relative(pose, reference.pose)
         v_r, w_r = reference.v_m_s, reference.omega_rad_s
-        raw = VelocityCommand(
+        v, w = _saturated(
             v_r * math.cos(e_th) + g.k_x_per_s * e_x,
             w_r + g.k_y_per_m2 * v_r * e_y + g.k_theta_per_s * math.sin(e_th),
+            self.limits,
         )
-        cmd = saturate(raw, self.limits)
-        if self._last_t_s is not None:
-            dt = clamp(t_s - self._last_t_s, 0.0, 0.5)
-            cmd = rate_limit(cmd, previous, self.limits, dt)
-        else:
-            # First command after a (re)start: limit against one nominal 10 Hz period.
-            cmd = rate_limit(cmd, previous, self.limits, 0.1)
+        # The first command after a (re)start is limited against one nominal 10 Hz period.
+        last = self._last_t_s
+        dt = 0.1 if last is None else clamp(t_s - last, 0.0, 0.5)
         self._last_t_s = t_s
-        return cmd
+        return VelocityCommand(*_rate_limited(v, w, previous, self.limits, dt))
 
 
 class LagPredictor:
