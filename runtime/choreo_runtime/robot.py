@@ -571,7 +571,8 @@ class RobotRuntime:
         plan_time = self.plan_time(t)
         slot: Optional[Pose] = None
         if self.anchor is not None:
-            slot = self.slot_world(self.plan_time(pose_t) or 0.0)
+            pose_plan_time = plan_time if pose_t == t else self.plan_time(pose_t)
+            slot = self.slot_world(pose_plan_time or 0.0)
         desired = STOP
         if self.mode == Mode.RUNNING and pose is not None and slot is not None:
             desired = self._follow(t, pose_t, pose, slot)

@@ -381,6 +381,8 @@ class SafetyMonitor:
         self.state = SafetyState()
         # Speed (signed) the flags were last decided on; process_cloud re-uses it.
         self._speed_m_s = 0.0
+        # ((v_max, deceleration), release distances front and rear) of the last decision
+        self._release: Tuple[Tuple[float, float], float, float] = ((math.nan, math.nan), 0.0, 0.0)
         # The last shifted points and lane distances: a step right after a cloud's arrival
         # asks again at the same pose (the simulator's steps do, every time).
         self._shifted: Tuple[Optional[ObstacleCloud], Optional[Pose], Optional[NDArray[Any]]] = (
@@ -506,8 +508,12 @@ class SafetyMonitor:
             self._lanes = (points_now, side_m, (front_m, rear_m))
         front_limit = self.limit_front(max(v_m_s, 0.0))
         rear_limit = self.limit_rear(max(-v_m_s, 0.0))
-        release_front = self.limit_front(self.v_max_m_s) + cfg.release_margin_m
-        release_rear = self.limit_rear(self.v_max_m_s) + cfg.release_margin_m
+        key = (self.v_max_m_s, self.brake_decel_m_s2)
+        known, release_front, release_rear = self._release
+        if known != key:  # the first decision, or a new top speed or deceleration
+            release_front = self.limit_front(self.v_max_m_s) + cfg.release_margin_m
+            release_rear = self.limit_rear(self.v_max_m_s) + cfg.release_margin_m
+            self._release = (key, release_front, release_rear)
         stop_front = self._latch(self.state.stop_front, front_m, front_limit, release_front)
         stop_rear = self._latch(self.state.stop_rear, rear_m, rear_limit, release_rear)
         self.state = SafetyState(
