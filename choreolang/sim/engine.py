@@ -280,6 +280,8 @@ class Simulation:
         self.last_scan: Scan | None = None
         """The newest LIDAR scan of every robot (for a live view)."""
         self._role_index = {role: i for i, role in enumerate(self.roles)}
+        self._teammates_of = [[r for r in self.roles if r != role] for role in self.roles]
+        """Who a robot's broadcasts go to (never changed: the network keeps the lists)."""
         self.done_reason: str | None = None
 
     # --- clocks -----------------------------------------------------------------------------
@@ -314,13 +316,10 @@ class Simulation:
         for i, rt in enumerate(self.runtimes):
             out = rt.step(t + offsets[i])
             outputs.append(out)
-            recipients = None
             if out.sync_message is not None:
-                recipients = [r for r in self.roles if r != rt.role]
-                self.network.broadcast(t, rt.role, recipients, out.sync_message)
+                self.network.broadcast(t, rt.role, self._teammates_of[i], out.sync_message)
             if out.state is not None:
-                recipients = recipients or [r for r in self.roles if r != rt.role]
-                self.network.broadcast(t, rt.role, recipients, out.state)
+                self.network.broadcast(t, rt.role, self._teammates_of[i], out.state)
             for event in out.events:
                 self.trace.events.append((t, rt.role, event))
         self.last_outputs = outputs
@@ -374,13 +373,15 @@ class Simulation:
 
     def _deliver_messages(self, t: float) -> None:
         index = self._role_index
-        for delivery in self.network.due(t):
-            i = index[delivery.recipient]
-            msg = delivery.payload
+        runtimes = self.runtimes
+        for arrival, _, msg, recipients in self.network.due_together(t):
             if isinstance(msg, SyncMessage):
-                self.runtimes[i].on_sync_message(delivery.t_s + self.offsets[i], msg)
+                for recipient in recipients:
+                    i = index[recipient]
+                    runtimes[i].on_sync_message(arrival + self.offsets[i], msg)
             else:
-                self.runtimes[i].on_teammate_state(msg)
+                for recipient in recipients:
+                    runtimes[index[recipient]].on_teammate_state(msg)
 
     def _note_starts(self) -> None:
         for i, rt in enumerate(self.runtimes):

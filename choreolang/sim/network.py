@@ -132,6 +132,15 @@ class Network(Generic[Payload]):
 
     def due(self, t_s: float) -> list[Delivery[Payload]]:
         """Every copy arriving at or before true time `t_s`, in order of arrival."""
+        return [
+            Delivery(t, recipient, sender, payload)
+            for t, sender, payload, recipients in self.due_together(t_s)
+            for recipient in recipients
+        ]
+
+    def due_together(self, t_s: float) -> list[tuple[float, str, Payload, list[str]]]:
+        """`due`, with copies of one message arriving at once together: (arrival, sender,
+        payload, recipients), in order of arrival."""
         limit = t_s + 1e-12
         if self.config.jitter_s == 0.0:
             # Every copy of a broadcast arrives at once, and broadcasts arrive in the order
@@ -141,11 +150,10 @@ class Network(Generic[Payload]):
             while k < len(batches) and batches[k].first <= limit:
                 k += 1
             due, self._batches = batches[:k], batches[k:]
-            return [
-                Delivery(b.first, recipient, b.sender, b.payload)
-                for b in due
-                for recipient in b.recipients
-            ]
+            return [(b.first, b.sender, b.payload, b.recipients) for b in due]
+        return [(d.t_s, d.sender, d.payload, [d.recipient]) for d in self._due_one_by_one(limit)]
+
+    def _due_one_by_one(self, limit: float) -> list[Delivery[Payload]]:
         keys: list[tuple[NDArray[np.float64], int, NDArray[np.int64]]] = []
         sources: list[_Batch[Payload]] = []
         waiting: list[_Batch[Payload]] = []

@@ -385,7 +385,7 @@ class RobotRuntime:
             raise RuntimeInputError(
                 "teammate state must be a RobotState, got {}".format(type(msg).__name__)
             )
-        if msg.role == self.role or msg.role not in self.plan.roles:
+        if msg.role == self.role or msg.role not in self._mate_reach:  # every plan role
             return
         check_time("teammate state t_s", msg.t_s)
         known = self._teammates.get(msg.role)
