@@ -307,12 +307,12 @@ def bench_rays() -> None:
             f"({t_cast * 1e3:.2f} ms per scan of all robots)",
         )
         row(
-            f"{n} robots: scans / s (every robot), as the runtimes get them",
+            f"{n} robots: scans / s, layered (what runtimes get)",
             f"{1 / (t_cast + t_layered):.0f}",
             f"(layered scans {t_layered * 1e3:.2f} ms)",
         )
         row(
-            f"{n} robots: scans / s with the full layered clouds",
+            f"{n} robots: scans / s, full layered clouds",
             f"{1 / (t_cast + t_clouds):.0f}",
             f"(clouds {t_clouds * 1e3:.2f} ms, {scan.clouds()[0].shape[0]} points each)",
         )

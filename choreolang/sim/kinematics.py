@@ -53,9 +53,13 @@ def _arc_displacement(
     """World displacement of exact arcs of length ds turning by dth from heading theta."""
     small = np.abs(dth) < 1e-9
     # sin(x)/x and (1 − cos x)/x, continued smoothly to x = 0 (the straight line).
-    safe = np.where(small, 1.0, dth)
-    sinc = np.where(small, 1.0 - dth * dth / 6.0, np.sin(safe) / safe)
-    cosc = np.where(small, 0.5 * dth, (1.0 - np.cos(safe)) / safe)
+    if small.any():
+        safe = np.where(small, 1.0, dth)
+        sinc = np.where(small, 1.0 - dth * dth / 6.0, np.sin(safe) / safe)
+        cosc = np.where(small, 0.5 * dth, (1.0 - np.cos(safe)) / safe)
+    else:  # every robot turns: the same values without the selections
+        sinc = np.sin(dth) / dth
+        cosc = (1.0 - np.cos(dth)) / dth
     along, across = ds * sinc, ds * cosc
     c, s = np.cos(theta), np.sin(theta)
     return c * along - s * across, s * along + c * across
