@@ -124,6 +124,9 @@ class ContactMonitor:
         self._present: tuple[bool, ...] | None = None
         self._prev_pairs: FloatArray | None = None
         self._prev_others: FloatArray | None = None
+        # Which entries of _prev_pairs and _prev_others are exact distances (None: none).
+        self._prev_pairs_exact: NDArray[np.bool_] | None = None
+        self._prev_others_exact: NDArray[np.bool_] | None = None
         self._touching: set[tuple[str, str]] = set()
 
     # --- the bodies -------------------------------------------------------------------------
@@ -270,14 +273,24 @@ class ContactMonitor:
             self._appeared(t0_s, motion.start, present, touching)
             self._present = present
             self._prev_others = None
+        # Robots that did not move at all (bit for bit): their exact distances to what did
+        # not move either are last period's, which are re-used rather than worked out again.
+        still = (motion.end.view(np.int64) == motion.start.view(np.int64)).all(axis=1)
         if len(self.pair_a):
-            self._robot_pairs(t0_s, h, motion, touching)
+            self._robot_pairs(t0_s, h, motion, touching, still)
         if len(others.start):
-            self._robot_others(t0_s, h, motion, others, spectators_start, spectators_end, touching)
+            self._robot_others(
+                t0_s, h, motion, others, spectators_start, spectators_end, touching, still
+            )
         self._touching = touching
 
     def _robot_pairs(
-        self, t0: float, h: float, motion: Motion, touching: set[tuple[str, str]]
+        self,
+        t0: float,
+        h: float,
+        motion: Motion,
+        touching: set[tuple[str, str]],
+        still: NDArray[np.bool_],
     ) -> None:
         a, b = self.pair_a, self.pair_b
         if self._prev_pairs is None:
@@ -285,9 +298,17 @@ class ContactMonitor:
         bound = self._pair_bounds(motion.end)
         reach = motion.reach_m[a] + motion.reach_m[b] + 1e-9
         # Exact distances where the bound could set a new minimum or allow a contact.
-        exact = np.nonzero(
-            (bound < self.clearance.get("robots", math.inf)) | (self._prev_pairs + bound <= reach)
-        )[0]
+        need = (bound < self.clearance.get("robots", math.inf)) | (
+            self._prev_pairs + bound <= reach
+        )
+        known = self._prev_pairs_exact
+        self._prev_pairs_exact = need
+        if known is not None:
+            same = need & known & still[a] & still[b]
+            if same.any():
+                bound[same] = self._prev_pairs[same]  # noted already
+                need = need & ~same
+        exact = np.nonzero(need)[0]
         if len(exact):
             ea, eb = a[exact], b[exact]
             at_end = self._pair_exact(motion.end[ea], motion.end[eb], ea, eb)
@@ -327,18 +348,29 @@ class ContactMonitor:
         spectators_start: FloatArray,
         spectators_end: FloatArray,
         touching: set[tuple[str, str]],
+        still: NDArray[np.bool_],
     ) -> None:
         n_static = len(others.start) - others.moving
         if self._prev_others is None or self._prev_others.shape[1] != len(others.start):
             start_others = self._others(self._present or (), spectators_start)
             self._prev_others = self._other_bounds(motion.start, start_others)
+            self._prev_others_exact = None
         bound = self._other_bounds(motion.end, others)
         walked = np.zeros(len(others.start))
         if others.moving:
             walked[n_static:] = np.hypot(*(spectators_end - spectators_start).T)
         reach = motion.reach_m[:, None] + walked[None, :] + 1e-9
         best = np.array([self.clearance.get(k, math.inf) for k in KINDS])[others.kind]
-        robots, segs = np.nonzero((bound < best[None, :]) | (self._prev_others + bound <= reach))
+        need = (bound < best[None, :]) | (self._prev_others + bound <= reach)
+        known = self._prev_others_exact
+        # Re-use only among bodies that stand still (the same walls and obstacles as then).
+        self._prev_others_exact = None if others.moving else need
+        if known is not None and not others.moving:
+            same = need & known & still[:, None]
+            if same.any():
+                bound[same] = self._prev_others[same]  # noted already
+                need = need & ~same
+        robots, segs = np.nonzero(need)
         if len(robots):
             at_end = self._other_exact(
                 motion.end[robots],

@@ -255,6 +255,9 @@ class Simulation:
         )
         self._footprints = Footprints(self.lengths, self.widths, self.heights)
         self._fixed_and_footprints: dict[tuple[bool, ...], FootprintsAfter] = {}
+        self._last_seen: tuple[tuple[bool, ...], bytes, list[LayeredScan]] | None = None
+        """(obstacles present, poses, the runtimes' scans) of the last scan without
+        spectators."""
         self.contacts = ContactMonitor(self.roles, self.lengths, self.widths, self.world_state)
         ws = self.world_state
         self._height_classes = height_classes(
@@ -337,6 +340,19 @@ class Simulation:
         self, t: float, poses: FloatArray, present: tuple[bool, ...], spectators: FloatArray
     ) -> None:
         ws = self.world_state
+        arrival = t + self.lidar.latency_s
+        seen = self._last_seen
+        if (
+            seen is not None
+            and not len(spectators)
+            and seen[0] == present
+            and seen[1] == poses.tobytes()  # bit for bit
+        ):
+            # Nothing moved since the last scan (every robot stands, the same obstacles are
+            # there, nobody walks): the same scan, exactly.
+            for i, cloud in enumerate(seen[2]):
+                self._clouds.append((arrival, i, t, cloud))
+            return
         tables = None
         if len(spectators):
             segments = Segments.concat(
@@ -355,8 +371,9 @@ class Simulation:
             tables = fixed.tables(self._height_classes)
         scan = cast(poses, segments, self.lidar, self._height_classes, tables)
         self.last_scan = scan
-        arrival = t + self.lidar.latency_s
-        for i, cloud in enumerate(scan.layered()):
+        layered = scan.layered()
+        self._last_seen = None if len(spectators) else (present, poses.tobytes(), layered)
+        for i, cloud in enumerate(layered):
             self._clouds.append((arrival, i, t, cloud))
 
     def _deliver_clouds(self, t: float) -> None:
