@@ -15,7 +15,7 @@ simulators. Python 3.8 and numpy only, like the rest of the runtime.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Dict, List, Tuple
+from typing import TYPE_CHECKING, Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -31,7 +31,7 @@ class LayeredScan:
     heights and `layer_class` (J,) the class each layer shows. It stands for the (N · J, 3)
     cloud whose point n · J + j is (points_xy[n, layer_class[j]], layer_z[j])."""
 
-    __slots__ = ("layer_class", "layer_z", "points_xy")
+    __slots__ = ("_cropped", "layer_class", "layer_z", "points_xy")
 
     def __init__(self, points_xy: NDArray[Any], layer_z: NDArray[Any], layer_class: Any) -> None:
         points = np.asarray(points_xy)
@@ -58,6 +58,7 @@ class LayeredScan:
         self.points_xy = points
         self.layer_z = z
         self.layer_class = classes.astype(np.int64)
+        self._cropped: Optional[Tuple[Tuple[float, float, float], Any]] = None
 
     @classmethod
     def fleet(
@@ -81,6 +82,7 @@ class LayeredScan:
             scan.points_xy = points[r]
             scan.layer_z = first.layer_z
             scan.layer_class = first.layer_class
+            scan._cropped = None
             out.append(scan)
         return out
 
@@ -106,6 +108,11 @@ class LayeredScan:
         square of half side `half_size_m` and the height band, each once with its number of
         occurrences, in the cloud's order; `np.repeat(points_xy, counts, axis=0)` is exactly
         `safety.crop_cloud` of the cloud. The same float32 comparisons as crop_cloud's."""
+        key = (half_size_m, min_height_m, max_height_m)
+        if self._cropped is not None and self._cropped[0] == key:
+            # The same scan handed over again (a simulator whose robots all stand still).
+            known: Tuple[NDArray[Any], NDArray[Any]] = self._cropped[1]
+            return known
         run_class, every = self._runs(min_height_m, max_height_m)
         n_rays = self.points_xy.shape[0]
         candidates = self.points_xy.take(run_class, axis=1).reshape(n_rays * len(run_class), 2)
@@ -114,6 +121,9 @@ class LayeredScan:
         keep = inside[:, 0] & inside[:, 1]
         points: NDArray[Any] = candidates.compress(keep, axis=0)
         counts: NDArray[Any] = every.compress(keep)
+        points.flags.writeable = False  # handed out again: nobody may change them
+        counts.flags.writeable = False
+        self._cropped = (key, (points, counts))
         return points, counts
 
     def _runs(self, min_height_m: float, max_height_m: float) -> Tuple[NDArray[Any], NDArray[Any]]:
