@@ -275,7 +275,7 @@ class ContactMonitor:
             self._prev_others = None
         # Robots that did not move at all (bit for bit): their exact distances to what did
         # not move either are last period's, which are re-used rather than worked out again.
-        still = (motion.end.view(np.int64) == motion.start.view(np.int64)).all(axis=1)
+        still = motion.stood_still()
         if len(self.pair_a):
             self._robot_pairs(t0_s, h, motion, touching, still)
         if len(others.start):
@@ -295,6 +295,7 @@ class ContactMonitor:
         a, b = self.pair_a, self.pair_b
         if self._prev_pairs is None:
             self._prev_pairs = self._pair_bounds(motion.start)
+        prev = self._prev_pairs
         bound = self._pair_bounds(motion.end)
         reach = motion.reach_m[a] + motion.reach_m[b] + 1e-9
         # Exact distances where the bound could set a new minimum or allow a contact.
@@ -303,10 +304,11 @@ class ContactMonitor:
         )
         known = self._prev_pairs_exact
         self._prev_pairs_exact = need
+        both_still = still[a] & still[b]
         if known is not None:
-            same = need & known & still[a] & still[b]
+            same = need & known & both_still
             if same.any():
-                bound[same] = self._prev_pairs[same]  # noted already
+                bound[same] = prev[same]  # noted already
                 need = need & ~same
         exact = np.nonzero(need)[0]
         if len(exact):
