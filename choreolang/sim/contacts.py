@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -58,15 +58,39 @@ class _Others:
     names: tuple[str, ...]
     moving: int
     """How many of the last entries move (the spectators)."""
+    edge: FloatArray = field(init=False, repr=False)
+    """end − start (S, 2)."""
+    single_kind: str | None = field(init=False, repr=False)
+    """The kind of every entry when they are all of one kind (None: mixed, or none)."""
+
+    safe_length_sq: FloatArray = field(init=False, repr=False)
+    """Squared length of each segment, 1 for a point (`_point_segment_distance`)."""
+
+    def __post_init__(self) -> None:
+        edge = self.end - self.start
+        object.__setattr__(self, "edge", edge)
+        length_sq = edge[:, 0] * edge[:, 0] + edge[:, 1] * edge[:, 1]
+        object.__setattr__(self, "safe_length_sq", np.where(length_sq > 0.0, length_sq, 1.0))
+        kinds = set(self.kind.tolist())
+        object.__setattr__(self, "single_kind", KINDS[kinds.pop()] if len(kinds) == 1 else None)
 
 
 def _point_segment_distance(
-    px: FloatArray, py: FloatArray, ax: FloatArray, ay: FloatArray, ex: FloatArray, ey: FloatArray
+    px: FloatArray,
+    py: FloatArray,
+    ax: FloatArray,
+    ay: FloatArray,
+    ex: FloatArray,
+    ey: FloatArray,
+    safe: FloatArray | None = None,
 ) -> FloatArray:
-    """Distance of points (R, 1) to segments a + u·e (S,), as (R, S)."""
-    length_sq = ex * ex + ey * ey
-    safe = np.where(length_sq > 0.0, length_sq, 1.0)
-    u = np.clip(((px - ax) * ex + (py - ay) * ey) / safe, 0.0, 1.0)
+    """Distance of points (R, 1) to segments a + u·e (S,), as (R, S); `safe`: the segments'
+    squared lengths with 1 for a point (computed when not given)."""
+    if safe is None:
+        length_sq = ex * ex + ey * ey
+        safe = np.where(length_sq > 0.0, length_sq, 1.0)
+    # min(max(·)) is np.clip but for the sign of a zero, which no distance shows.
+    u = np.minimum(np.maximum(((px - ax) * ex + (py - ay) * ey) / safe, 0.0), 1.0)
     distance: FloatArray = np.hypot(px - (ax + u * ex), py - (ay + u * ey))
     return distance
 
@@ -90,6 +114,8 @@ class ContactMonitor:
         pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
         self.pair_a = np.array([p[0] for p in pairs], dtype=np.int64)
         self.pair_b = np.array([p[1] for p in pairs], dtype=np.int64)
+        self._half_diagonal_a = self.half_diagonal[self.pair_a]
+        self._half_diagonal_b = self.half_diagonal[self.pair_b]
         self.clearance: dict[str, float] = {}
         """Smallest distance seen per kind of neighbour: robots, walls, obstacles, spectators
         (absent: there is none)."""
@@ -98,6 +124,9 @@ class ContactMonitor:
         self._present: tuple[bool, ...] | None = None
         self._prev_pairs: FloatArray | None = None
         self._prev_others: FloatArray | None = None
+        # Which entries of _prev_pairs and _prev_others are exact distances (None: none).
+        self._prev_pairs_exact: NDArray[np.bool_] | None = None
+        self._prev_others_exact: NDArray[np.bool_] | None = None
         self._touching: set[tuple[str, str]] = set()
 
     # --- the bodies -------------------------------------------------------------------------
@@ -148,13 +177,19 @@ class ContactMonitor:
     def _pair_bounds(self, poses: FloatArray) -> FloatArray:
         a, b = self.pair_a, self.pair_b
         centre = np.hypot(poses[a, 0] - poses[b, 0], poses[a, 1] - poses[b, 1])
-        bound: FloatArray = centre - self.half_diagonal[a] - self.half_diagonal[b]
+        bound: FloatArray = centre - self._half_diagonal_a - self._half_diagonal_b
         return bound
 
     def _other_bounds(self, poses: FloatArray, others: _Others) -> FloatArray:
-        e = others.end - others.start
+        e = others.edge
         d = _point_segment_distance(
-            poses[:, 0:1], poses[:, 1:2], others.start[:, 0], others.start[:, 1], e[:, 0], e[:, 1]
+            poses[:, 0:1],
+            poses[:, 1:2],
+            others.start[:, 0],
+            others.start[:, 1],
+            e[:, 0],
+            e[:, 1],
+            others.safe_length_sq,
         )
         bound: FloatArray = d - self.half_diagonal[:, None] - others.radius[None, :]
         return bound
@@ -212,6 +247,14 @@ class ContactMonitor:
         if value < self.clearance.get(kind, math.inf):
             self.clearance[kind] = value
 
+    def _note_kinds(self, others: _Others, segs: IntArray, values: FloatArray) -> None:
+        """Note `values` (rows: the entries `segs` of `others`) under their kinds."""
+        if others.single_kind is not None:
+            self._note(others.single_kind, values)
+            return
+        for code, kind in enumerate(KINDS):
+            self._note(kind, values[others.kind[segs] == code])
+
     # --- one period ------------------------------------------------------------------------
 
     def update(
@@ -230,24 +273,44 @@ class ContactMonitor:
             self._appeared(t0_s, motion.start, present, touching)
             self._present = present
             self._prev_others = None
+        # Robots that did not move at all (bit for bit): their exact distances to what did
+        # not move either are last period's, which are re-used rather than worked out again.
+        still = motion.stood_still()
         if len(self.pair_a):
-            self._robot_pairs(t0_s, h, motion, touching)
+            self._robot_pairs(t0_s, h, motion, touching, still)
         if len(others.start):
-            self._robot_others(t0_s, h, motion, others, spectators_start, spectators_end, touching)
+            self._robot_others(
+                t0_s, h, motion, others, spectators_start, spectators_end, touching, still
+            )
         self._touching = touching
 
     def _robot_pairs(
-        self, t0: float, h: float, motion: Motion, touching: set[tuple[str, str]]
+        self,
+        t0: float,
+        h: float,
+        motion: Motion,
+        touching: set[tuple[str, str]],
+        still: NDArray[np.bool_],
     ) -> None:
         a, b = self.pair_a, self.pair_b
         if self._prev_pairs is None:
             self._prev_pairs = self._pair_bounds(motion.start)
+        prev = self._prev_pairs
         bound = self._pair_bounds(motion.end)
         reach = motion.reach_m[a] + motion.reach_m[b] + 1e-9
         # Exact distances where the bound could set a new minimum or allow a contact.
-        exact = np.nonzero(
-            (bound < self.clearance.get("robots", math.inf)) | (self._prev_pairs + bound <= reach)
-        )[0]
+        need = (bound < self.clearance.get("robots", math.inf)) | (
+            self._prev_pairs + bound <= reach
+        )
+        known = self._prev_pairs_exact
+        self._prev_pairs_exact = need
+        both_still = still[a] & still[b]
+        if known is not None:
+            same = need & known & both_still
+            if same.any():
+                bound[same] = prev[same]  # noted already
+                need = need & ~same
+        exact = np.nonzero(need)[0]
         if len(exact):
             ea, eb = a[exact], b[exact]
             at_end = self._pair_exact(motion.end[ea], motion.end[eb], ea, eb)
@@ -287,18 +350,29 @@ class ContactMonitor:
         spectators_start: FloatArray,
         spectators_end: FloatArray,
         touching: set[tuple[str, str]],
+        still: NDArray[np.bool_],
     ) -> None:
         n_static = len(others.start) - others.moving
         if self._prev_others is None or self._prev_others.shape[1] != len(others.start):
             start_others = self._others(self._present or (), spectators_start)
             self._prev_others = self._other_bounds(motion.start, start_others)
+            self._prev_others_exact = None
         bound = self._other_bounds(motion.end, others)
         walked = np.zeros(len(others.start))
         if others.moving:
             walked[n_static:] = np.hypot(*(spectators_end - spectators_start).T)
         reach = motion.reach_m[:, None] + walked[None, :] + 1e-9
         best = np.array([self.clearance.get(k, math.inf) for k in KINDS])[others.kind]
-        robots, segs = np.nonzero((bound < best[None, :]) | (self._prev_others + bound <= reach))
+        need = (bound < best[None, :]) | (self._prev_others + bound <= reach)
+        known = self._prev_others_exact
+        # Re-use only among bodies that stand still (the same walls and obstacles as then).
+        self._prev_others_exact = None if others.moving else need
+        if known is not None and not others.moving:
+            same = need & known & still[:, None]
+            if same.any():
+                bound[same] = self._prev_others[same]  # noted already
+                need = need & ~same
+        robots, segs = np.nonzero(need)
         if len(robots):
             at_end = self._other_exact(
                 motion.end[robots],
@@ -307,8 +381,7 @@ class ContactMonitor:
                 others.end[segs],
                 others.radius[segs],
             )
-            for code, kind in enumerate(KINDS):
-                self._note(kind, at_end[others.kind[segs] == code])
+            self._note_kinds(others, segs, at_end)
             bound[robots, segs] = at_end
         possible = self._prev_others + bound <= reach
         self._prev_others = bound
@@ -329,8 +402,7 @@ class ContactMonitor:
             start[moving] = path
             end[moving] = path
         d = self._other_exact(poses, robots, start, end, others.radius[segs])
-        for code, kind in enumerate(KINDS):
-            self._note(kind, d[others.kind[segs] == code])
+        self._note_kinds(others, segs, d)
         vel = motion.sub_velocities(robots)
         for p in np.nonzero((d <= 0.0).any(axis=1))[0]:
             k = int(np.nonzero(d[p] <= 0.0)[0][0])

@@ -27,11 +27,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import typing
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from choreo_runtime.layered import LayeredScan
 from choreo_runtime.plan import Plan
 from choreo_runtime.robot import Mode, RobotRuntime, RobotState, RuntimeConfig, StepOutput
 from choreo_runtime.safety import RuntimeEvent
@@ -42,6 +44,7 @@ from choreolang.sim.contacts import Contact, ContactMonitor
 from choreolang.sim.kinematics import ActuatorConfig, Kinematics
 from choreolang.sim.lidar import (
     Footprints,
+    FootprintsAfter,
     LidarConfig,
     Scan,
     Segments,
@@ -49,6 +52,7 @@ from choreolang.sim.lidar import (
     height_classes,
 )
 from choreolang.sim.network import Network, NetworkConfig
+from choreolang.sim.shared_plan import SharedPlan
 from choreolang.sim.world_state import WorldState
 from choreolang.world import World
 
@@ -221,9 +225,12 @@ class Simulation:
             keep_record=False,
         )
         origin = world.start
+        # One plan for all: a teammate's slot at a scan's stamp is evaluated once, not by
+        # every robot (see shared_plan).
+        shared = typing.cast(Plan, SharedPlan(plan))
         try:
             self.runtimes = [
-                RobotRuntime(plan, role, controller, plan_origin=origin, config=runtime_config)
+                RobotRuntime(shared, role, controller, plan_origin=origin, config=runtime_config)
                 for role in self.roles
             ]
         except ValueError as error:  # an unknown controller, say
@@ -249,6 +256,10 @@ class Simulation:
             self.network_config, int(rng.integers(2**63))
         )
         self._footprints = Footprints(self.lengths, self.widths, self.heights)
+        self._fixed_and_footprints: dict[tuple[bool, ...], FootprintsAfter] = {}
+        self._last_seen: tuple[tuple[bool, ...], bytes, list[LayeredScan]] | None = None
+        """(obstacles present, poses, the runtimes' scans) of the last scan without
+        spectators."""
         self.contacts = ContactMonitor(self.roles, self.lengths, self.widths, self.world_state)
         ws = self.world_state
         self._height_classes = height_classes(
@@ -268,12 +279,14 @@ class Simulation:
         self.formation_start_s: float | None = None
         """True time of the earliest agreed start: plan time 0 of the world."""
         self.wall_time_s = 0.0
-        self._clouds: list[tuple[float, int, float, NDArray[np.float32]]] = []
+        self._clouds: list[tuple[float, int, float, LayeredScan]] = []
         self._next_scan_s = 0.0
         self.last_outputs: list[StepOutput] = []
         self.last_scan: Scan | None = None
         """The newest LIDAR scan of every robot (for a live view)."""
         self._role_index = {role: i for i, role in enumerate(self.roles)}
+        self._teammates_of = [[r for r in self.roles if r != role] for role in self.roles]
+        """Who a robot's broadcasts go to (never changed: the network keeps the lists)."""
         self.done_reason: str | None = None
 
     # --- clocks -----------------------------------------------------------------------------
@@ -297,9 +310,8 @@ class Simulation:
         present = ws.present(wt)
         spectators = ws.spectator_positions(wt)
         poses = self.body.poses
-        for i, rt in enumerate(self.runtimes):
-            x, y, th = poses[i]
-            rt.on_pose(t + offsets[i], float(x), float(y), float(th))
+        for i, (x, y, th) in enumerate(poses.tolist()):
+            self.runtimes[i].on_pose(t + offsets[i], x, y, th)
         if t + 1e-9 >= self._next_scan_s:
             self._scan(t, poses, present, spectators)
             self._next_scan_s += self.lidar.period_s
@@ -309,19 +321,16 @@ class Simulation:
         for i, rt in enumerate(self.runtimes):
             out = rt.step(t + offsets[i])
             outputs.append(out)
-            recipients = None
             if out.sync_message is not None:
-                recipients = [r for r in self.roles if r != rt.role]
-                self.network.broadcast(t, rt.role, recipients, out.sync_message)
+                self.network.broadcast(t, rt.role, self._teammates_of[i], out.sync_message)
             if out.state is not None:
-                recipients = recipients or [r for r in self.roles if r != rt.role]
-                self.network.broadcast(t, rt.role, recipients, out.state)
+                self.network.broadcast(t, rt.role, self._teammates_of[i], out.state)
             for event in out.events:
                 self.trace.events.append((t, rt.role, event))
         self.last_outputs = outputs
         self._note_starts()
-        self._record(t, outputs, spectators, present)
         commands = np.array([(o.command.v_m_s, o.command.omega_rad_s) for o in outputs])
+        self._record(t, outputs, commands, spectators, present)
         motion = self.body.advance(commands, cfg.control_period_s, cfg.substeps)
         t_next = t + cfg.control_period_s
         after = ws.spectator_positions(self.world_time(t_next))
@@ -333,17 +342,40 @@ class Simulation:
         self, t: float, poses: FloatArray, present: tuple[bool, ...], spectators: FloatArray
     ) -> None:
         ws = self.world_state
-        segments = Segments.concat(
-            [
-                ws.static_segments(present),
-                ws.spectator_segments(spectators),
-                self._footprints.segments(poses),
-            ]
-        )
-        scan = cast(poses, segments, self.lidar, self._height_classes)
-        self.last_scan = scan
         arrival = t + self.lidar.latency_s
-        for i, cloud in enumerate(scan.clouds()):
+        seen = self._last_seen
+        if (
+            seen is not None
+            and not len(spectators)
+            and seen[0] == present
+            and seen[1] == poses.tobytes()  # bit for bit
+        ):
+            # Nothing moved since the last scan (every robot stands, the same obstacles are
+            # there, nobody walks): the same scan, exactly.
+            for i, cloud in enumerate(seen[2]):
+                self._clouds.append((arrival, i, t, cloud))
+            return
+        tables = None
+        if len(spectators):
+            segments = Segments.concat(
+                [
+                    ws.static_segments(present),
+                    ws.spectator_segments(spectators),
+                    self._footprints.segments(poses),
+                ]
+            )
+        else:
+            fixed = self._fixed_and_footprints.get(present)
+            if fixed is None:
+                fixed = self._footprints.behind(ws.static_segments(present))
+                self._fixed_and_footprints[present] = fixed
+            segments = fixed.at(poses)
+            tables = fixed.tables(self._height_classes)
+        scan = cast(poses, segments, self.lidar, self._height_classes, tables)
+        self.last_scan = scan
+        layered = scan.layered()
+        self._last_seen = None if len(spectators) else (present, poses.tobytes(), layered)
+        for i, cloud in enumerate(layered):
             self._clouds.append((arrival, i, t, cloud))
 
     def _deliver_clouds(self, t: float) -> None:
@@ -360,13 +392,15 @@ class Simulation:
 
     def _deliver_messages(self, t: float) -> None:
         index = self._role_index
-        for delivery in self.network.due(t):
-            i = index[delivery.recipient]
-            msg = delivery.payload
+        runtimes = self.runtimes
+        for arrival, _, msg, recipients in self.network.due_together(t):
             if isinstance(msg, SyncMessage):
-                self.runtimes[i].on_sync_message(delivery.t_s + self.offsets[i], msg)
+                for recipient in recipients:
+                    i = index[recipient]
+                    runtimes[i].on_sync_message(arrival + self.offsets[i], msg)
             else:
-                self.runtimes[i].on_teammate_state(msg)
+                for recipient in recipients:
+                    runtimes[index[recipient]].on_teammate_state(msg)
 
     def _note_starts(self) -> None:
         for i, rt in enumerate(self.runtimes):
@@ -382,6 +416,7 @@ class Simulation:
         self,
         t: float,
         outputs: list[StepOutput],
+        commands: FloatArray,
         spectators: FloatArray,
         present: tuple[bool, ...],
     ) -> None:
@@ -398,7 +433,7 @@ class Simulation:
                 ]
             )
         )
-        tr.commands.append(np.array([(o.command.v_m_s, o.command.omega_rad_s) for o in outputs]))
+        tr.commands.append(commands)
         tr.modes.append([MODE_CODE[o.record.mode] for o in outputs])
         tr.blocked.append([o.record.blocked for o in outputs])
         tr.held.append([o.record.held for o in outputs])

@@ -53,9 +53,13 @@ def _arc_displacement(
     """World displacement of exact arcs of length ds turning by dth from heading theta."""
     small = np.abs(dth) < 1e-9
     # sin(x)/x and (1 − cos x)/x, continued smoothly to x = 0 (the straight line).
-    safe = np.where(small, 1.0, dth)
-    sinc = np.where(small, 1.0 - dth * dth / 6.0, np.sin(safe) / safe)
-    cosc = np.where(small, 0.5 * dth, (1.0 - np.cos(safe)) / safe)
+    if small.any():
+        safe = np.where(small, 1.0, dth)
+        sinc = np.where(small, 1.0 - dth * dth / 6.0, np.sin(safe) / safe)
+        cosc = np.where(small, 0.5 * dth, (1.0 - np.cos(safe)) / safe)
+    else:  # every robot turns: the same values without the selections
+        sinc = np.sin(dth) / dth
+        cosc = (1.0 - np.cos(dth)) / dth
     along, across = ds * sinc, ds * cosc
     c, s = np.cos(theta), np.sin(theta)
     return c * along - s * across, s * along + c * across
@@ -95,6 +99,14 @@ class Motion:
         self.period_s = period_s
         self._sub_poses = sub_poses
         self._sub_velocities = sub_velocities
+
+    def stood_still(self) -> NDArray[np.bool_]:
+        """(R,) which robots did not move at all: no executed velocity at any sub-step, and
+        the same pose at the end as at the start, bit for bit (so every sub-step pose is the
+        start pose too)."""
+        same: NDArray[np.bool_] = (self.end.view(np.int64) == self.start.view(np.int64)).all(axis=1)
+        same &= (self._sub_velocities == 0.0).all(axis=(1, 2))
+        return same
 
     def sub_poses(self, robots: Any) -> FloatArray:
         """(n, K + 1, 3) poses of the robots `robots` at the start and after each sub-step."""
@@ -155,7 +167,7 @@ class Kinematics:
     def advance(self, commands: Any, period_s: float, substeps: int) -> Motion:
         """Execute `commands` (R, 2) of (v, ω) over `period_s`, in `substeps` sub-steps."""
         u = np.asarray(commands, dtype=float).reshape(self.count, 2)
-        if not np.all(np.isfinite(u)):
+        if not np.isfinite(u).all():
             raise ValueError("velocity commands must be finite")
         cfg = self.config
         start = self.poses
@@ -166,8 +178,12 @@ class Kinematics:
         if cfg.lag_s <= 0.0:
             executed = u if noise is None else u + noise
             v, w = executed[:, 0], executed[:, 1]
-            dx, dy = _arc_displacement(start[:, 2], v * period_s, w * period_s)
-            end = np.stack([start[:, 0] + dx, start[:, 1] + dy, start[:, 2] + w * period_s], 1)
+            turn = w * period_s
+            dx, dy = _arc_displacement(start[:, 2], v * period_s, turn)
+            end: FloatArray = np.empty((self.count, 3))
+            np.add(start[:, 0], dx, out=end[:, 0])
+            np.add(start[:, 1], dy, out=end[:, 1])
+            np.add(start[:, 2], turn, out=end[:, 2])
             self.velocities = u.copy()
             speed = np.abs(v)
             reach = (speed + self.half_diagonals_m * np.abs(w)) * period_s

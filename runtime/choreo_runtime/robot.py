@@ -16,7 +16,8 @@ robot's world frame — `map` on a robot, the room in the simulator — as (x_m,
 * ``on_cloud(t_arrival, stamp, points_xyz)`` — a LIDAR cloud, (N, 3) float32/float64 x, y, z
   in base_link at `stamp`, received at `t_arrival`. Returns the `ObstacleReport` (stop flags,
   flattened obstacle cloud) for /stop_front, /stop_rear and /obstacles. More than 0.3 s
-  between arrivals is a fault.
+  between arrivals is a fault. A simulator may hand a `layered.LayeredScan` instead of the
+  array: the compact form of a 2D scan extruded in layers, with the same results.
 * ``on_teammate_state(msg)`` — a teammate's `RobotState` broadcast (its `t_s` is its clock,
   which the clock check keeps within 20 ms of ours).
 * ``on_sync_message(t, msg)`` — a `SyncMessage` received at t (our own may come back: fine).
@@ -53,6 +54,7 @@ more than 0.3 m or 10° from its start slot refuses to start, saying how far off
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Dict, List, Optional, Sequence, Tuple, Union
@@ -82,6 +84,7 @@ from .geometry import (
     relative,
     wrap_angle,
 )
+from .layered import LayeredScan
 from .plan import Plan
 from .safety import (
     Announcer,
@@ -95,6 +98,9 @@ from .safety import (
     gate,
 )
 from .sync import StartSync, SyncConfig, SyncMessage, SyncPhase
+
+NO_OBSTACLE = SafetyState()
+"""The safety state of a robot without a pose (frozen: one for all)."""
 
 
 class Mode:
@@ -341,6 +347,7 @@ class RobotRuntime:
         while it lasts)."""
         self._hold_front = True
         """Whether our hold waits for `stop_front` (else `stop_rear`) to be lowered."""
+        self._event_times = [event.t_s for event in plan.events]  # in time order
         half_l, half_w = 0.5 * self.spec.length_m, 0.5 * self.spec.width_m
         self._half_diagonal_m = math.hypot(half_l, half_w)
         # Teammates reported (in the plan frame) farther than this cannot reach the crop
@@ -369,14 +376,15 @@ class RobotRuntime:
     def on_pose(self, t: float, x: float, y: float, theta: float) -> None:
         """The robot's pose at `t` in the world frame (a successful TF lookup)."""
         t = check_time("pose time", t)
-        values = (x, y, theta)
         try:
-            numbers = tuple(float(v) for v in values)
+            numbers = (float(x), float(y), float(theta))
         except (TypeError, ValueError):
             raise RuntimeInputError(
-                "pose must be three numbers (x_m, y_m, theta_rad), got {!r}".format(values)
+                "pose must be three numbers (x_m, y_m, theta_rad), got {!r}".format((x, y, theta))
             ) from None
-        if not all(math.isfinite(v) for v in numbers):
+        if not (
+            math.isfinite(numbers[0]) and math.isfinite(numbers[1]) and math.isfinite(numbers[2])
+        ):
             self.on_pose_failure(t, "non-finite pose {!r}".format(numbers))
             return
         self.history.add(t, (numbers[0], numbers[1], wrap_angle(numbers[2])))
@@ -389,8 +397,11 @@ class RobotRuntime:
         if fault is not None:
             self._fault(t, fault)
 
-    def on_cloud(self, t_arrival: float, stamp: float, points_xyz: NDArray[Any]) -> ObstacleReport:
-        """A LIDAR cloud in base_link at `stamp`, received at `t_arrival`; the detection result."""
+    def on_cloud(
+        self, t_arrival: float, stamp: float, points_xyz: Union[NDArray[Any], LayeredScan]
+    ) -> ObstacleReport:
+        """A LIDAR cloud in base_link at `stamp`, received at `t_arrival` (or a `LayeredScan`
+        standing for one); the detection result."""
         t_arrival = check_time("cloud arrival time", t_arrival)
         stamp = check_time("cloud stamp", stamp)
         self.watchdog.cloud_arrived(t_arrival)
@@ -414,7 +425,7 @@ class RobotRuntime:
             raise RuntimeInputError(
                 "teammate state must be a RobotState, got {}".format(type(msg).__name__)
             )
-        if msg.role == self.role or msg.role not in self.plan.roles:
+        if msg.role == self.role or msg.role not in self._mate_reach:  # every plan role
             return
         check_time("teammate state t_s", msg.t_s)
         for name, value in (("hold_from_s", msg.hold_from_s), ("resume_at_s", msg.resume_at_s)):
@@ -627,12 +638,13 @@ class RobotRuntime:
         plan_time = self.plan_time(t)
         slot: Optional[Pose] = None
         if self.anchor is not None:
-            slot = self.slot_world(self.plan_time(pose_t) or 0.0)
+            pose_plan_time = plan_time if pose_t == t else self.plan_time(pose_t)
+            slot = self.slot_world(pose_plan_time or 0.0)
         desired = STOP
         if self.mode == Mode.RUNNING and pose is not None and slot is not None:
             desired = self._follow(t, pose_t, pose, slot)
 
-        safety_state = SafetyState()
+        safety_state = NO_OBSTACLE
         if pose is not None:
             v_meas = self.history.speed(pose_t) or 0.0
             last_v = self._last_command.v_m_s
@@ -845,6 +857,9 @@ class RobotRuntime:
         if now <= since:
             return []
         self._events_done_to = now
+        first = bisect.bisect_right(self._event_times, since)
+        if first == len(self._event_times) or self._event_times[first] > now:
+            return []  # no event of any role in (since, now]
         out = []
         for event in self.plan.events_between(since, now, self.role):
             if event.kind == "say" and event.text:

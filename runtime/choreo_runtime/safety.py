@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, List, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Any, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -56,6 +56,7 @@ if TYPE_CHECKING:
 
 from .control import VelocityCommand
 from .geometry import Pose, RuntimeInputError, footprint_distance, relative, transform_points
+from .layered import LayeredScan
 
 STOP_SENTENCE = "Obstacle is too close, I have to stop"
 
@@ -166,6 +167,17 @@ class ObstacleCloud:
     """Per point of `points_xy`: whether it may belong to a walking person (it was not there
     `motion_window_s` earlier, and is no teammate's); those get the widened lanes. None:
     none may (the widening is off)."""
+    counts: Optional[NDArray[Any]] = field(default=None, repr=False)
+    """How many times each point occurs in the scan's cloud (from a `LayeredScan`, whose
+    repeated points are kept once); None: once each."""
+
+    def expanded(self, points_xy: NDArray[Any]) -> NDArray[Any]:
+        """`points_xy` (this cloud's points, possibly shifted) with every point repeated as
+        often as it occurs in the cloud."""
+        if self.counts is None:
+            return points_xy
+        out: NDArray[Any] = np.repeat(points_xy, self.counts, axis=0)
+        return out
 
 
 @dataclass(frozen=True)
@@ -341,8 +353,8 @@ def lane_distances(
     half = 0.5 * length_m
     front = xl[xl >= 0.0]
     rear = xl[xl < 0.0]
-    front_m = max(float(front.min()) - half, 0.0) if len(front) else math.inf
-    rear_m = max(-float(rear.max()) - half, 0.0) if len(rear) else math.inf
+    front_m = max(float(np.minimum.reduce(front)) - half, 0.0) if len(front) else math.inf
+    rear_m = max(-float(np.maximum.reduce(rear)) - half, 0.0) if len(rear) else math.inf
     return front_m, rear_m
 
 
@@ -511,6 +523,20 @@ class SafetyMonitor:
         teammates excluded."""
         # Speed (signed) the flags were last decided on; process_cloud re-uses it.
         self._speed_m_s = 0.0
+        # ((v_max, deceleration), release distances front and rear) of the last decision
+        self._release: Tuple[Tuple[float, float], float, float] = ((math.nan, math.nan), 0.0, 0.0)
+        # The last shifted points and lane distances: a step right after a cloud's arrival
+        # asks again at the same pose (the simulator's steps do, every time).
+        self._shifted: Tuple[Optional[ObstacleCloud], Optional[Pose], Optional[NDArray[Any]]] = (
+            None,
+            None,
+            None,
+        )
+        self._lanes: Tuple[Optional[NDArray[Any]], float, Tuple[float, float]] = (
+            None,
+            0.0,
+            (math.inf, math.inf),
+        )
 
     def limit_front(self, speed_m_s: float) -> float:
         """Front stop distance (m) at forward speed `speed_m_s`."""
@@ -530,7 +556,7 @@ class SafetyMonitor:
         self,
         arrival_s: float,
         stamp_s: float,
-        points_xyz: NDArray[Any],
+        points_xyz: Union[NDArray[Any], LayeredScan],
         pose_at_stamp: Optional[Pose],
         pose_now: Optional[Pose],
         teammates: Sequence[TeammateFootprint] = (),
@@ -539,11 +565,20 @@ class SafetyMonitor:
 
         `pose_at_stamp` and `pose_now` are the robot's world poses at the stamp and now; both
         None when it has no pose yet (then nothing is shifted and no teammate is masked).
+        A `LayeredScan` gives the same results as its cloud, faster (its repeated points are
+        handled once).
         """
         cfg = self.config
-        cropped = crop_cloud(points_xyz, cfg)
-        n_input = int(np.shape(points_xyz)[0])
-        points = cropped
+        counts: Optional[NDArray[Any]] = None
+        if isinstance(points_xyz, LayeredScan):
+            cropped, counts = points_xyz.crop(
+                cfg.crop_half_size_m, cfg.min_height_m, cfg.max_height_m
+            )
+            n_input = len(points_xyz)
+        else:
+            cropped = crop_cloud(points_xyz, cfg)
+            n_input = int(np.shape(points_xyz)[0])
+        points, point_counts = cropped, counts
         n_others = len(cropped)
         n_masked = 0
         is_other: Optional[NDArray[Any]] = None  # None: every cropped point
@@ -561,22 +596,39 @@ class SafetyMonitor:
                 ignored_rows = [r for r, k in enumerate(index) if teammates[k].on_plan]
                 if ignored_rows:
                     ignored = inside[ignored_rows].any(axis=0)
-                    n_masked = int(np.count_nonzero(ignored))
+                    if counts is None:
+                        n_masked = int(np.count_nonzero(ignored))
+                    else:
+                        n_masked = int(np.add.reduce(counts.compress(ignored)))
                     anyone &= ~ignored
                 # Off-plan teammates stay obstacles, after the others (never "walking").
                 points = np.concatenate([others, np.compress(anyone, cropped, axis=0)])
+                if counts is not None:
+                    point_counts = np.concatenate(
+                        [counts.compress(is_other), counts.compress(anyone)]
+                    )
         walking = None
         if cfg.person_speed_m_s > 0.0:
             # Every cropped point, teammates' too, tells where the rays ended.
             moved = self._walked_in(stamp_s, pose_at_stamp, cropped)
             walking = np.zeros(len(points), dtype=bool)
             walking[:n_others] = moved if is_other is None else moved[is_other]
-        self.cloud = ObstacleCloud(
-            stamp_s, arrival_s, pose_at_stamp, points, n_input, n_masked, walking
+        points.flags.writeable = False  # the cloud's points are shared with what it hands out
+        self.cloud = cloud = ObstacleCloud(
+            stamp_s,
+            arrival_s,
+            pose_at_stamp,
+            points,
+            n_input,
+            n_masked,
+            walking=walking,
+            counts=point_counts,
         )
         points_now = self.points_at(pose_now)
         state = self._decide(points_now, walking, self._speed_m_s, arrival_s - stamp_s)
-        return ObstacleReport(stamp_s, arrival_s, state, points_now, n_input, n_masked)
+        return ObstacleReport(
+            stamp_s, arrival_s, state, cloud.expanded(points_now), n_input, n_masked
+        )
 
     def _walked_in(
         self, stamp_s: float, pose_at_stamp: Optional[Pose], points_xy: NDArray[Any]
@@ -621,10 +673,16 @@ class SafetyMonitor:
             return np.empty((0, 2), dtype=np.float32)
         if cloud.pose_at_stamp is None or pose_now is None:
             return cloud.points_xy
+        known_cloud, known_pose, known_points = self._shifted
+        if known_cloud is cloud and known_pose == pose_now and known_points is not None:
+            return known_points
         shift = relative(pose_now, cloud.pose_at_stamp)
         if shift == (0.0, 0.0, 0.0):
             return cloud.points_xy
-        return transform_points(shift, cloud.points_xy)
+        points = transform_points(shift, cloud.points_xy)
+        points.flags.writeable = False  # handed out again: nobody may change it
+        self._shifted = (cloud, pose_now, points)
+        return points
 
     def assess(
         self, pose_now: Optional[Pose], v_now_m_s: float, t_s: Optional[float] = None
@@ -668,11 +726,21 @@ class SafetyMonitor:
             # Walking people get the wide lanes; walls, boxes, people standing and teammates
             # (whose motion their broadcasts tell) the fixed ones.
             side = np.where(walking, side_m, cfg.side_margin_m)
-        front_m, rear_m = lane_distances(points_now, self.length_m, self.width_m, side)
+        known_points, known_side, known_lanes = self._lanes
+        if known_points is points_now and not isinstance(side, np.ndarray) and known_side == side:
+            front_m, rear_m = known_lanes
+        else:
+            front_m, rear_m = lane_distances(points_now, self.length_m, self.width_m, side)
+            if not isinstance(side, np.ndarray):  # per-point lanes are not remembered
+                self._lanes = (points_now, float(side), (front_m, rear_m))
         front_limit = self.limit_front(max(v_m_s, 0.0))
         rear_limit = self.limit_rear(max(-v_m_s, 0.0))
-        release_front = self.limit_front(self.v_max_m_s) + cfg.release_margin_m
-        release_rear = self.limit_rear(self.v_max_m_s) + cfg.release_margin_m
+        key = (self.v_max_m_s, self.brake_decel_m_s2)
+        known, release_front, release_rear = self._release
+        if known != key:  # the first decision, or a new top speed or deceleration
+            release_front = self.limit_front(self.v_max_m_s) + cfg.release_margin_m
+            release_rear = self.limit_rear(self.v_max_m_s) + cfg.release_margin_m
+            self._release = (key, release_front, release_rear)
         stop_front = self._latch(self.state.stop_front, front_m, front_limit, release_front)
         stop_rear = self._latch(self.state.stop_rear, rear_m, rear_limit, release_rear)
         self.state = SafetyState(
@@ -690,9 +758,10 @@ class SafetyMonitor:
 
     def force(self, pose_now: Pose) -> Tuple[float, float]:
         """The virtual force of the last cloud's obstacles at `pose_now` (base_link)."""
-        return virtual_force(
-            self.points_at(pose_now), self.length_m, self.width_m, self.config.force_radius_m
-        )
+        points = self.points_at(pose_now)
+        if self.cloud is not None:
+            points = self.cloud.expanded(points)  # every occurrence pushes, as in the cloud
+        return virtual_force(points, self.length_m, self.width_m, self.config.force_radius_m)
 
     def clear(self) -> None:
         """Forget the last cloud and the flags (after an operator reset)."""
