@@ -5,11 +5,21 @@ phases. The fast stages (parse, timeline, checker) run on open at once, on chang
 (`ChoreoLanguageServer.schedule_check`: an edit after a pause is checked at once, a burst of
 keystrokes once more `DEBOUNCE_S` after its last one), on one worker thread, one per document at
 a time; their findings are published at once. When they have no errors, the deep stages
-(compile, verify: tens of seconds on a long scenario) run on a second worker thread, so they
-never hold up the fast check of the next edit or of another document, and the full set is
-published when they are done. A result, fast or deep, for a text that has changed since is
-dropped: a newer check is already scheduled. A deep check that has started runs to its end
-(the stages cannot be interrupted); deep checks superseded before they start are skipped.
+(compile, verify: tens of seconds on a long scenario) run in a worker process (`_DeepWorker`),
+one deep check at a time, and the full set is published when they are done. A result, fast or
+deep, for a text that has changed since is dropped: a newer check is already scheduled.
+
+An edit of a document (or closing it) while its deep check runs stops that check at once: the
+worker process is killed, which frees its core for the deep check of the new text, and a new
+worker is started and warms up meanwhile. Being a process, the deep check never holds the
+server's GIL, so the fast check of the next edit and the reading of the client's messages do
+not wait for it. The worker is started with "spawn" (as on Windows and macOS), imports choreo
+once and stays; it sends the diagnostics back as plain data. If it dies, the server logs it,
+starts another, and the document keeps its fast diagnostics until its next edit. It never
+outlives the server: `shutdown` and `exit` stop it, so does the client closing the connection,
+and a worker whose server died (even killed) ends at once. The server logs to the client
+(`window/logMessage`, type Log) when a deep check starts and when one is abandoned, with the
+worker's pid.
 
 Formatting is `choreo fmt`'s (`fmt.format_source`), sent as edits of the changed lines only.
 Positions are worked out from spans exactly as `choreolang.render` does (`SourceFile.position`),
@@ -32,14 +42,22 @@ import difflib
 import functools
 import logging
 import math
+import multiprocessing
+import multiprocessing.connection
+import os
 import re
 import sys
+import threading
+import traceback
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from multiprocessing.connection import Connection
+from multiprocessing.process import BaseProcess
 from typing import Any, Literal, TypeVar
 
 from lsprotocol import types
+from lsprotocol.converters import get_converter
 from pygls import uris
 from pygls.lsp.server import LanguageServer
 
@@ -555,20 +573,154 @@ class _Checked:
 def _check_and_convert(
     name: str, text: str, uri: str, encoding: str, through: Literal["check", "verify"]
 ) -> _Checked:
-    """A checker thread's work: check the text and convert the diagnostics for the client."""
+    """A check's work: check the text and convert the diagnostics for the client."""
     source = SourceFile(name, text)
     result = check_text(source, through)
     return _Checked(result, [lsp_diagnostic(source, d, uri, encoding) for d in result.diagnostics])
 
 
-def _deep_check_and_convert(
-    name: str, text: str, uri: str, encoding: str, wanted: Callable[[], bool]
-) -> _Checked | None:
-    """The deep checker thread's work: every stage, unless the check is no longer `wanted`
-    (its text changed while it waited behind another document's deep check): then None."""
-    if not wanted():
-        return None
-    return _check_and_convert(name, text, uri, encoding, "verify")
+DeepCheck = Callable[[str, str, str, str], list[Any]]
+"""The deep worker's job: (file name, text, uri, encoding) to the LSP diagnostics of every
+stage, as plain data (`lsprotocol`'s JSON form), so that it crosses the process boundary."""
+
+
+def deep_diagnostics(name: str, text: str, uri: str, encoding: str) -> list[Any]:
+    """Every stage's diagnostics of the text, in the JSON form of LSP diagnostics."""
+    checked = _check_and_convert(name, text, uri, encoding, "verify")
+    return [_CONVERTER.unstructure(d) for d in checked.diagnostics]
+
+
+_CONVERTER = get_converter()
+_WARM_UP = "robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0\n"  # compiles and verifies
+
+
+def _exit_with_parent() -> None:
+    """End this process as soon as its parent ends, even in the middle of a job."""
+    parent = multiprocessing.parent_process()
+    if parent is None:
+        return
+
+    def watch() -> None:
+        multiprocessing.connection.wait([parent.sentinel])
+        os._exit(0)
+
+    threading.Thread(target=watch, name="choreo-deep-parent", daemon=True).start()
+
+
+def _deep_worker_main(conn: Connection, check: DeepCheck) -> None:
+    """The deep worker process: warm up, then answer jobs from `conn` one at a time, each with
+    ("ok", diagnostics) or ("error", traceback), until the server closes the connection."""
+    _exit_with_parent()
+    try:
+        check("<warm-up>", _WARM_UP, "untitled:warm-up", UTF16)  # imports compile and verify
+    except Exception:
+        logger.exception("the deep checker's warm-up failed")
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return  # the server closed the connection: it is done
+        try:
+            reply: tuple[str, Any] = ("ok", check(*job))
+        except Exception:
+            reply = ("error", traceback.format_exc())
+        try:
+            conn.send(reply)
+        except OSError:
+            return  # the server is gone
+
+
+class _DeepWorker:
+    """The worker process that runs the deep stages, one job at a time.
+
+    A process, not a thread: a deep check that is no longer wanted is stopped at once by killing
+    the process (`cancel`), which frees its core, and compile and verify never hold the GIL of
+    the server, whose reading of stdin would wait for it. The process is started with "spawn"
+    (as on Windows and macOS; forking a process with threads is unsafe), warms up once (imports
+    the compiler and verifier, compiles a tiny scenario) and stays; after it is killed, or dies,
+    a new one is started at once so that the next deep check finds it warm.
+    """
+
+    def __init__(self, check: DeepCheck) -> None:
+        self._check = check
+        self._context = multiprocessing.get_context("spawn")
+        self._process: BaseProcess | None = None
+        self._conn: Connection | None = None
+        self._waiter = ThreadPoolExecutor(max_workers=1, thread_name_prefix="choreo-deep-wait")
+        self._cancelled = False
+        self._closed = False
+        self.lock = asyncio.Lock()  # held by the deep check that uses the worker
+        self.busy_with: str | None = None  # the document being checked now
+
+    @property
+    def pid(self) -> int | None:
+        """The worker process's id (None before the first start, and after `close`)."""
+        return self._process.pid if self._process is not None else None
+
+    def start(self) -> None:
+        """Start the worker process if it is not running."""
+        if self._closed or (self._process is not None and self._process.is_alive()):
+            return
+        self._reap()
+        ours, theirs = self._context.Pipe()
+        process = self._context.Process(
+            target=_deep_worker_main, args=(theirs, self._check), name="choreo-deep", daemon=True
+        )
+        process.start()
+        theirs.close()  # only the child holds its end: its death ends our recv
+        self._process, self._conn = process, ours
+
+    async def run(self, job: tuple[str, str, str, str], uri: str) -> tuple[str, Any]:
+        """Run one job; the reply ("ok", diagnostics), ("error", traceback), ("cancelled", None)
+        when `cancel` stopped it, or ("died", exit code) when the process ended by itself."""
+        self.start()
+        process, conn = self._process, self._conn
+        if process is None or conn is None:
+            return "cancelled", None  # closed
+        self._cancelled = False
+        self.busy_with = uri
+        try:
+            conn.send(job)
+            reply: tuple[str, Any] = await asyncio.get_running_loop().run_in_executor(
+                self._waiter, conn.recv
+            )
+            return reply
+        except (EOFError, OSError):
+            if self._closed:
+                return "cancelled", None
+            process.join(5)
+            return ("cancelled", None) if self._cancelled else ("died", process.exitcode)
+        finally:
+            self.busy_with = None
+            if not self._closed and not process.is_alive():
+                self.start()  # warm again before the next deep check wants it
+
+    def cancel(self) -> int | None:
+        """Stop the job that is running by killing the process; its pid (None if none)."""
+        process = self._process
+        if self.busy_with is None or process is None or not process.is_alive():
+            return None
+        self._cancelled = True
+        process.kill()
+        return process.pid
+
+    def close(self) -> None:
+        """Stop the worker for good (the server shuts down): no process is left behind."""
+        self._closed = True
+        process = self._process
+        if process is not None and process.is_alive():
+            process.kill()
+        self._reap()
+        self._waiter.shutdown(wait=False)
+
+    def _reap(self) -> None:
+        if self._process is not None:
+            self._process.join(5)
+            if self._process.exitcode is not None:
+                self._process.close()
+        if self._conn is not None:
+            self._conn.close()
+        self._process, self._conn = None, None
 
 
 @dataclass(frozen=True)
@@ -583,7 +735,9 @@ class _Analysis:
 class ChoreoLanguageServer(LanguageServer):
     """The pygls server with choreo's per-document state and the debounced checker."""
 
-    def __init__(self, debounce_s: float = DEBOUNCE_S) -> None:
+    def __init__(
+        self, debounce_s: float = DEBOUNCE_S, deep_check: DeepCheck = deep_diagnostics
+    ) -> None:
         super().__init__(
             "choreo", __version__, text_document_sync_kind=types.TextDocumentSyncKind.Incremental
         )
@@ -592,9 +746,10 @@ class ChoreoLanguageServer(LanguageServer):
         self._checker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="choreo-check")
         # build the parser while the client initialises, not when the first document opens
         self._checker.submit(parse, SourceFile("<warm-up>", "robots R1\n"))
-        # the compile and verify stages, on a thread of their own so that the fast checks of
-        # later edits (and of other documents) do not wait for them
-        self._deep_checker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="choreo-deep")
+        # the compile and verify stages, in a process of their own: the fast checks of later
+        # edits (and of other documents) do not wait for them, and an edit stops them
+        self._deep_worker = _DeepWorker(deep_check)
+        self._deep_worker.start()  # it warms up while the client initialises
         self._deep_wanted: dict[str, int | None] = {}  # the version to deep-check, per document
         self._deep_in_flight: set[str] = set()  # documents being deep-checked now
         self._timers: dict[str, asyncio.TimerHandle] = {}  # trailing checks, waiting
@@ -632,7 +787,7 @@ class ChoreoLanguageServer(LanguageServer):
         A document is checked by one check at a time; a change during it is checked after it.
         """
         loop = asyncio.get_running_loop()
-        self._deep_wanted.pop(uri, None)  # the text changes: a deep check of the old is stale
+        self._drop_deep_check(uri, "a newer text arrived")  # the text changes: it is stale
         waiting = self._timers.pop(uri, None)
         if waiting is not None:
             waiting.cancel()
@@ -703,31 +858,41 @@ class ChoreoLanguageServer(LanguageServer):
 
     async def _deep_check(self, uri: str, version: int | None) -> None:
         try:
-            if not self._is_current(uri, version):
+            async with self._deep_worker.lock:  # one deep check at a time, of any document
+                if not self._deep_is_wanted(uri, version):
+                    return  # superseded while it waited
+                document = self.workspace.get_text_document(uri)
+                name = uris.to_fs_path(uri) or uri
+                self._deep_worker.start()
+                pid = self._deep_worker.pid
+                self._log(f"deep check of {uri} version {version} started (worker pid {pid})")
+                job = (name, document.source, uri, self.encoding)
+                status, value = await self._deep_worker.run(job, uri)
+            if status == "died":
+                self._log_worker_death(uri, version, value)
                 return
-            document = self.workspace.get_text_document(uri)
-            name = uris.to_fs_path(uri) or uri
-            loop = asyncio.get_running_loop()
-
-            def wanted() -> bool:  # read on the deep checker thread: a dict lookup is atomic
-                return self._deep_wanted.get(uri, -1) == version
-
-            result = await loop.run_in_executor(
-                self._deep_checker,
-                _deep_check_and_convert,
-                name,
-                document.source,
-                uri,
-                self.encoding,
-                wanted,
-            )
-            if result is None or not wanted() or not self._is_current(uri, version):
+            if status == "error":
+                raise RuntimeError(f"the deep checker failed:\n{value}")
+            if status != "ok" or not self._deep_is_wanted(uri, version):
                 return  # superseded by a newer edit, or closed
-            self._publish(uri, version, result.diagnostics)
+            diagnostics = _CONVERTER.structure(value, list[types.Diagnostic])
+            self._publish(uri, version, diagnostics)
         except Exception as error:
             self._log_failure(uri, error)
         finally:
             self._deep_check_done(uri, version)
+
+    def _deep_is_wanted(self, uri: str, version: int | None) -> bool:
+        return self._deep_wanted.get(uri, -1) == version and self._is_current(uri, version)
+
+    def _drop_deep_check(self, uri: str, why: str) -> None:
+        """The document's text changed or it was closed: its deep check is not wanted any more;
+        if it is running, it is stopped at once (the worker process is killed and restarted)."""
+        self._deep_wanted.pop(uri, None)
+        if self._deep_worker.busy_with == uri:
+            pid = self._deep_worker.cancel()
+            if pid is not None:
+                self._log(f"deep check of {uri} abandoned ({why}): worker pid {pid} stopped")
 
     def _deep_check_done(self, uri: str, version: int | None) -> None:
         self._deep_in_flight.discard(uri)
@@ -746,6 +911,30 @@ class ChoreoLanguageServer(LanguageServer):
         self.text_document_publish_diagnostics(
             types.PublishDiagnosticsParams(uri=uri, version=version, diagnostics=diagnostics)
         )
+
+    def _log(self, message: str, kind: types.MessageType = types.MessageType.Log) -> None:
+        """A line in the client's log (VS Code: the choreo output channel)."""
+        self.window_log_message(types.LogMessageParams(type=kind, message=f"choreo: {message}"))
+
+    def _log_worker_death(self, uri: str, version: int | None, exitcode: int | None) -> None:
+        logger.error("the deep checker died (exit code %s) while checking %s", exitcode, uri)
+        self._log(
+            f"the deep checker died (exit code {exitcode}) while checking {uri} version "
+            f"{version}; it was restarted (worker pid {self._deep_worker.pid}), and the "
+            "diagnostics shown are those of the fast stages only",
+            types.MessageType.Error,
+        )
+
+    def shutdown_deep_checks(self) -> None:
+        """No deep check runs after the client asked the server to shut down."""
+        self._deep_wanted.clear()
+        self._deep_worker.close()
+
+    def shutdown(self) -> None:
+        """Stop the deep worker process too (pygls calls this when the server stops, after an
+        `exit` notification or when the client closed the connection)."""
+        self.shutdown_deep_checks()
+        super().shutdown()  # type: ignore[no-untyped-call]
 
     def _log_failure(self, uri: str, error: Exception) -> None:
         """Log a failed check (check_text catches choreo's own errors; this is the rest)."""
@@ -789,7 +978,7 @@ class ChoreoLanguageServer(LanguageServer):
             waiting.cancel()
         self._last_check_at.pop(uri, None)
         self._dirty.discard(uri)
-        self._deep_wanted.pop(uri, None)
+        self._drop_deep_check(uri, "the document was closed")
         self._analyses.pop(uri, None)
         self._last_good.pop(uri, None)
 
@@ -821,9 +1010,12 @@ def _guarded(default: Any) -> Callable[[Callable[..., _R]], Callable[..., _R]]:
     return decorate
 
 
-def create_server(debounce_s: float = DEBOUNCE_S) -> ChoreoLanguageServer:
-    """A language server with every choreo feature registered."""
-    server = ChoreoLanguageServer(debounce_s)
+def create_server(
+    debounce_s: float = DEBOUNCE_S, deep_check: DeepCheck = deep_diagnostics
+) -> ChoreoLanguageServer:
+    """A language server with every choreo feature registered; `deep_check` is what its deep
+    worker process runs (tests hold it at a gate)."""
+    server = ChoreoLanguageServer(debounce_s, deep_check)
 
     @server.feature(types.TEXT_DOCUMENT_DID_OPEN)
     @_guarded(None)
@@ -834,6 +1026,11 @@ def create_server(debounce_s: float = DEBOUNCE_S) -> ChoreoLanguageServer:
     @_guarded(None)
     def did_change(ls: ChoreoLanguageServer, params: types.DidChangeTextDocumentParams) -> None:
         ls.schedule_check(params.text_document.uri)
+
+    @server.feature(types.SHUTDOWN)
+    @_guarded(None)
+    def shutdown(ls: ChoreoLanguageServer, params: None) -> None:
+        ls.shutdown_deep_checks()
 
     @server.feature(types.TEXT_DOCUMENT_DID_CLOSE)
     @_guarded(None)
@@ -916,8 +1113,9 @@ def create_server(debounce_s: float = DEBOUNCE_S) -> ChoreoLanguageServer:
 def serve_stdio() -> None:
     """Run the server on standard input and output until the client says exit."""
     logging.basicConfig(level=logging.WARNING, format="choreo lsp: %(levelname)s: %(message)s")
-    # A checker thread holds the GIL for a whole check; with the default 5 ms switch interval
-    # the thread reading stdin waits for it at every hand-over, so keystrokes arriving during a
-    # check were seen tens of milliseconds late. 1 ms keeps the server responsive.
+    # The fast checker thread holds the GIL for a whole check (the deep stages run in a process
+    # of their own); with the default 5 ms switch interval the thread reading stdin waits for it
+    # at every hand-over, so keystrokes arriving during a check were seen tens of milliseconds
+    # late. 1 ms keeps the server responsive.
     sys.setswitchinterval(0.001)
     create_server().start_io()

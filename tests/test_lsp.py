@@ -4,17 +4,21 @@
 from __future__ import annotations
 
 import asyncio
+import functools
+import os
+import re
+import signal
 import sys
-import threading
-from collections.abc import AsyncIterator, Sequence
+from collections.abc import AsyncIterator, Callable, Sequence
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import pytest
 import pytest_lsp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from lsprotocol import types
+from pygls.lsp.client import LanguageClient as BaseLanguageClient
 from pygls.protocol import default_converter
 from pygls.workspace import Workspace
 from pytest_lsp import ClientServerConfig, LanguageClient, client_capabilities
@@ -23,6 +27,7 @@ from pytest_lsp.client import DEFAULT_CLIENT_FEATURES, register_lsp_features
 from choreolang import codes, fmt, language, lsp
 from choreolang.parser import parse
 from choreolang.source import SourceFile, Span
+from tests import lsp_support
 from tests.conftest import EXAMPLES, ROOT
 
 PUBLISH = types.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS
@@ -431,34 +436,153 @@ async def test_a_verifier_finding_is_published_after_the_fast_diagnostics(
     assert _codes(deep) == _pipeline_codes(text)
 
 
+LONG = lsp_support.long_scenario(600)  # its deep check takes seconds: it is still running
+# when the edit that supersedes it arrives (the server logs when it starts)
+
+
+async def _logged(
+    messages: Callable[[], Sequence[str]], pattern: str, timeout_s: float = WAIT_S
+) -> re.Match[str]:
+    """The first log line matching `pattern`, waiting at most `timeout_s` for it."""
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + timeout_s
+    while True:
+        for message in messages():
+            found = re.search(pattern, message)
+            if found:
+                return found
+        if loop.time() > deadline:
+            raise TimeoutError(f"nothing like {pattern!r} logged within {timeout_s} s")
+        await asyncio.sleep(0.005)
+
+
+def _log_of(client: LanguageClient) -> Callable[[], list[str]]:
+    return lambda: [m.message for m in client.log_messages]
+
+
+def _deep_started(uri: str, version: int) -> str:
+    return rf"deep check of {re.escape(uri)} version {version} started \(worker pid (\d+)\)"
+
+
+@pytest.mark.asyncio(loop_scope="module")
+async def test_an_edit_stops_the_deep_check_of_a_long_scenario(client: LanguageClient) -> None:
+    uri = _uri()
+    _open(client, uri, LONG)
+    fast = await _published(client, uri, WAIT_S)
+    assert (fast.version, _codes(fast)) == (1, _pipeline_codes_fast(LONG))
+    pid = int((await _logged(_log_of(client), _deep_started(uri, 1)))[1])
+    text = (EXAMPLES / "thesis-7.4.choreo").read_text(encoding="utf-8")
+    _replace(client, uri, text, 2)
+    stopped = rf"deep check of {re.escape(uri)} abandoned \(.*\): worker pid {pid} stopped"
+    await _logged(_log_of(client), stopped)
+    assert await _gone(pid)  # the superseded check holds no core any more
+    deep = await _settled(client, uri)
+    assert (deep.version, _codes(deep)) == (2, _pipeline_codes(text))
+    assert codes.ROBOTS_COLLIDE.code in _codes(deep)  # the latest text's deep diagnostics
+    assert [p.version for p in PUBLISHED if p.uri == uri] == [1, 2, 2]  # none of version 1's
+
+
+@pytest.mark.asyncio(loop_scope="module")
+async def test_the_server_survives_a_crash_of_its_deep_worker(client: LanguageClient) -> None:
+    uri = _uri()
+    _open(client, uri, LONG)
+    await _published(client, uri, WAIT_S)
+    pid = int((await _logged(_log_of(client), _deep_started(uri, 1)))[1])
+    os.kill(pid, signal.SIGKILL if hasattr(signal, "SIGKILL") else signal.SIGTERM)
+    died = rf"deep checker died .* checking {re.escape(uri)} version 1; .*worker pid (\d+)"
+    restarted = int((await _logged(_log_of(client), died))[1])
+    assert restarted != pid and lsp_support.is_running(restarted)
+    _replace(client, uri, VALID, 2)  # the next deep check runs in the new worker
+    deep = await _settled(client, uri)
+    assert (deep.version, _codes(deep)) == (2, _pipeline_codes(VALID))
+    assert [p.version for p in PUBLISHED if p.uri == uri] == [1, 2, 2]
+
+
+def _pipeline_codes_fast(text: str) -> list[str]:
+    return [d.code for d in lsp.check_text(SourceFile("t", text), "check").diagnostics]
+
+
+# A server whose deep worker holds every deep check at a gate that never opens: it stays busy
+HELD_SERVER = (
+    "import functools, sys; from choreolang import lsp; from tests import lsp_support; "
+    "lsp.create_server(deep_check=functools.partial(lsp_support.held_deep_check, sys.argv[1]))"
+    ".start_io()"
+)
+
+
+@pytest.mark.parametrize("ending", ["exit", "client gone", "server killed"])
+@pytest.mark.asyncio
+async def test_no_deep_worker_outlives_the_server(ending: str, tmp_path: Path) -> None:
+    client = BaseLanguageClient("test", "1")
+    logged: list[str] = []
+    client.feature(types.WINDOW_LOG_MESSAGE)(lambda params: logged.append(params.message))
+    await client.start_io(sys.executable, "-c", HELD_SERVER, str(tmp_path), cwd=ROOT)
+    await client.initialize_async(types.InitializeParams(capabilities=types.ClientCapabilities()))
+    client.initialized(types.InitializedParams())
+    uri = _uri()
+    _open(client, uri, VALID)
+    pid = int((await _logged(lambda: logged, _deep_started(uri, 1)))[1])
+    started = tmp_path / "started"
+    while not started.exists() or not started.read_text().strip():
+        await asyncio.sleep(0.005)  # the worker is in the deep check now, held for 60 s
+    server = client._server
+    assert server is not None and server.stdin is not None
+    spawned = lsp_support.children(server.pid) | {pid}  # the worker; "spawn"'s resource tracker
+    assert len(spawned) >= 2 or not sys.platform.startswith("linux"), spawned
+    if ending == "exit":
+        await client.shutdown_async(None)
+        client.exit(None)
+    elif ending == "client gone":  # no shutdown, no exit: the pipe closes
+        server.stdin.close()
+    else:
+        server.kill()
+    await asyncio.wait_for(server.wait(), WAIT_S)
+    for child in spawned:
+        assert await _gone(child), child
+    await client.stop()
+
+
 # ---------------------------------------------------------------------------- two phases
 
 
 class _InProcess:
-    """A `ChoreoLanguageServer` driven directly (no client), its deep stage held at a gate."""
+    """A `ChoreoLanguageServer` driven directly (no client), its deep stage held at a gate: a
+    file that the deep check (`lsp_support.held_deep_check`, in the worker process) waits for."""
 
-    def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
-        self.gate = threading.Event()  # set: deep checks may run
-        self.deep_started = threading.Event()
+    def __init__(self, monkeypatch: pytest.MonkeyPatch, folder: Path) -> None:
+        self.folder = folder
         self.published: list[types.PublishDiagnosticsParams] = []
-        real = lsp.check_text
-
-        def gated(source: SourceFile, through: Literal["check", "verify"] = "verify") -> Any:
-            if through == "verify":
-                self.deep_started.set()
-                assert self.gate.wait(WAIT_S), "the test never opened the gate"
-            return real(source, through)
-
-        monkeypatch.setattr(lsp, "check_text", gated)
-        self.server = lsp.ChoreoLanguageServer(debounce_s=0.05)
+        self.logged: list[str] = []
+        deep = functools.partial(lsp_support.held_deep_check, str(folder))
+        self.server = lsp.ChoreoLanguageServer(debounce_s=0.05, deep_check=deep)
         monkeypatch.setattr(self.server.protocol, "_workspace", Workspace(None))
         monkeypatch.setattr(self.server, "text_document_publish_diagnostics", self.published.append)
+        monkeypatch.setattr(
+            self.server, "window_log_message", lambda params: self.logged.append(params.message)
+        )
         self.uri = _uri()
 
-    def open(self, text: str) -> None:
-        item = types.TextDocumentItem(uri=self.uri, language_id="choreo", version=1, text=text)
+    def open_gate(self) -> None:
+        (self.folder / "gate").touch()
+
+    async def deep_started(self, count: int) -> int:
+        """The pid of the worker that ran the `count`th deep check, once it has started."""
+        started = self.folder / "started"
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + WAIT_S
+        while True:
+            pids = started.read_text().split() if started.exists() else []
+            if len(pids) >= count:
+                return int(pids[count - 1])
+            if loop.time() > deadline:
+                raise TimeoutError(f"deep check {count} not started within {WAIT_S} s")
+            await asyncio.sleep(0.005)
+
+    def open(self, text: str, uri: str | None = None) -> None:
+        uri = uri or self.uri
+        item = types.TextDocumentItem(uri=uri, language_id="choreo", version=1, text=text)
         self.server.workspace.put_text_document(item)
-        self.server.opened(self.uri)
+        self.server.opened(uri)
 
     def change(self, text: str, version: int) -> None:
         self.server.workspace.update_text_document(
@@ -468,10 +592,9 @@ class _InProcess:
         self.server.schedule_check(self.uri)
 
     async def close(self) -> None:
-        """Let the held checks end and the worker threads stop, before the event loop closes."""
-        self.gate.set()
-        for executor in (self.server._deep_checker, self.server._checker):
-            await asyncio.to_thread(executor.shutdown)
+        """Stop the worker process and thread, before the event loop closes."""
+        self.server.shutdown_deep_checks()
+        await asyncio.to_thread(self.server._checker.shutdown)
         while self.server._running:  # the tasks that were waiting on them
             await asyncio.sleep(0.002)
 
@@ -490,44 +613,75 @@ VALID = "robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0\n"
 BROKEN = "robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0x\n"
 
 
+async def _gone(pid: int, timeout_s: float = WAIT_S) -> bool:
+    """Whether process `pid` ends within `timeout_s`."""
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + timeout_s
+    while lsp_support.is_running(pid):
+        if loop.time() > deadline:
+            return False
+        await asyncio.sleep(0.01)
+    return True
+
+
 @pytest.mark.asyncio
 async def test_a_slow_deep_check_does_not_delay_the_next_edits_diagnostics(
-    monkeypatch: pytest.MonkeyPatch,
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
-    expected = _pipeline_codes(BROKEN)  # before the deep stage is held
-    run = _InProcess(monkeypatch)
+    run = _InProcess(monkeypatch, tmp_path)
     run.open(VALID)
     fast = await run.publication(1, WAIT_S)
     assert (fast.version, _codes(fast)) == (1, [])
-    assert await asyncio.to_thread(run.deep_started.wait, WAIT_S)  # and held at the gate
+    await run.deep_started(1)  # and held at the gate
     loop = asyncio.get_running_loop()
     started = loop.time()
     run.change(BROKEN, 2)
     broken = await run.publication(2, FIRST_DIAGNOSTICS_S)
     assert loop.time() - started < FIRST_DIAGNOSTICS_S
     assert broken.version == 2
-    assert _codes(broken) == expected
-    assert any(code.startswith("P") for code in expected)
+    assert _codes(broken) == _pipeline_codes(BROKEN)
+    assert any(code.startswith("P") for code in _codes(broken))
     await run.close()
 
 
 @pytest.mark.asyncio
-async def test_a_stale_deep_result_is_not_published(monkeypatch: pytest.MonkeyPatch) -> None:
+async def test_a_superseded_deep_check_is_stopped_and_its_result_never_published(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
     edited = VALID.replace("move 2 0", "move 3 0")
-    expected = _pipeline_codes(edited)  # before the deep stage is held
-    run = _InProcess(monkeypatch)
+    run = _InProcess(monkeypatch, tmp_path)
     run.open(VALID)
     await run.publication(1, WAIT_S)
-    assert await asyncio.to_thread(run.deep_started.wait, WAIT_S)  # version 1's, held
+    first = await run.deep_started(1)  # version 1's, held at the gate
     run.change(edited, 2)  # error-free too: it wants a deep check of its own
+    assert await _gone(first)  # version 1's worker was killed: its core is free
     assert (await run.publication(2, WAIT_S)).version == 2
-    run.gate.set()  # version 1's deep check ends now, after version 2 superseded it
-    # the deep checks run one at a time: by the time version 2's is published, version 1's
-    # result has been dropped or published, and it must have been dropped
+    second = await run.deep_started(2)  # version 2's, in a new worker
+    assert second != first
+    run.open_gate()
     deep = await run.publication(3, WAIT_S)
-    assert (deep.version, _codes(deep)) == (2, expected)
+    assert (deep.version, _codes(deep)) == (2, _pipeline_codes(edited))
     await run.close()
     assert [p.version for p in run.published] == [1, 2, 2]
+    assert any(f"worker pid {first} stopped" in line for line in run.logged)
+    assert await _gone(second)  # and closing the server leaves no worker behind
+
+
+@pytest.mark.asyncio
+async def test_a_deep_check_of_another_document_is_not_stopped(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    run = _InProcess(monkeypatch, tmp_path)
+    run.open(VALID)
+    await run.publication(1, WAIT_S)
+    first = await run.deep_started(1)
+    run.open(BROKEN, _uri())  # another document opens meanwhile
+    assert (await run.publication(2, WAIT_S)).uri != run.uri
+    assert lsp_support.is_running(first)
+    run.open_gate()
+    deep = await run.publication(3, WAIT_S)
+    assert (deep.uri, deep.version, _codes(deep)) == (run.uri, 1, _pipeline_codes(VALID))
+    await run.close()
 
 
 # ---------------------------------------------------------------------------- positions
