@@ -44,6 +44,7 @@ import logging
 import math
 import multiprocessing
 import multiprocessing.connection
+import multiprocessing.context
 import os
 import re
 import sys
@@ -594,23 +595,25 @@ _CONVERTER = get_converter()
 _WARM_UP = "robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0\n"  # compiles and verifies
 
 
-def _exit_with_parent() -> None:
-    """End this process as soon as its parent ends, even in the middle of a job."""
-    parent = multiprocessing.parent_process()
-    if parent is None:
-        return
+def _exit_with_server(alive: Connection) -> None:
+    """End this process as soon as the server ends, even in the middle of a job: `alive` is the
+    reading end of a pipe that nobody writes to, so it turns readable when the server's writing
+    end closes. (`multiprocessing.parent_process().sentinel` would not do: under "forkserver"
+    it is readable from the start.)"""
 
     def watch() -> None:
-        multiprocessing.connection.wait([parent.sentinel])
+        multiprocessing.connection.wait([alive])
         os._exit(0)
 
-    threading.Thread(target=watch, name="choreo-deep-parent", daemon=True).start()
+    threading.Thread(target=watch, name="choreo-deep-watch", daemon=True).start()
 
 
-def _deep_worker_main(conn: Connection, check: DeepCheck) -> None:
+def _deep_worker_main(conn: Connection, alive: Connection, check: DeepCheck) -> None:
     """The deep worker process: warm up, then answer jobs from `conn` one at a time, each with
     ("ok", diagnostics) or ("error", traceback), until the server closes the connection."""
-    _exit_with_parent()
+    _exit_with_server(alive)
+    os.dup2(2, 1)  # standard output is the server's channel to the client: keep it clean
+    sys.stdout = sys.stderr
     try:
         check("<warm-up>", _WARM_UP, "untitled:warm-up", UTF16)  # imports compile and verify
     except Exception:
@@ -630,22 +633,41 @@ def _deep_worker_main(conn: Connection, check: DeepCheck) -> None:
             return  # the server is gone
 
 
+_PRELOAD = ["choreolang.lsp", "choreolang.compiler", "choreolang.verify"]
+
+
+def _worker_context() -> (
+    multiprocessing.context.ForkServerContext | multiprocessing.context.SpawnContext
+):
+    """The "forkserver" context, its server preloading the deep stages; else "spawn"."""
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload(_PRELOAD)
+        return context
+    return multiprocessing.get_context("spawn")
+
+
 class _DeepWorker:
     """The worker process that runs the deep stages, one job at a time.
 
     A process, not a thread: a deep check that is no longer wanted is stopped at once by killing
     the process (`cancel`), which frees its core, and compile and verify never hold the GIL of
-    the server, whose reading of stdin would wait for it. The process is started with "spawn"
-    (as on Windows and macOS; forking a process with threads is unsafe), warms up once (imports
-    the compiler and verifier, compiles a tiny scenario) and stays; after it is killed, or dies,
-    a new one is started at once so that the next deep check finds it warm.
+    the server, whose reading of stdin would wait for it. After it is killed, or dies, a new one
+    is started at once, so that the next deep check finds it warm. Where there is "forkserver"
+    (Linux, macOS) workers are forked from a server process that has imported choreo's stages
+    once, so a new worker is ready in milliseconds; elsewhere (Windows) they are spawned, and
+    each imports them (about a second). Forking the language server itself, which has threads,
+    would be unsafe.
     """
 
     def __init__(self, check: DeepCheck) -> None:
         self._check = check
-        self._context = multiprocessing.get_context("spawn")
+        self._context = _worker_context()
         self._process: BaseProcess | None = None
         self._conn: Connection | None = None
+        # the server holds the writing end for as long as it lives; every worker watches the
+        # reading end (`_exit_with_server`)
+        self._alive, self._alive_writer = self._context.Pipe(duplex=False)
         self._waiter = ThreadPoolExecutor(max_workers=1, thread_name_prefix="choreo-deep-wait")
         self._cancelled = False
         self._closed = False
@@ -664,7 +686,10 @@ class _DeepWorker:
         self._reap()
         ours, theirs = self._context.Pipe()
         process = self._context.Process(
-            target=_deep_worker_main, args=(theirs, self._check), name="choreo-deep", daemon=True
+            target=_deep_worker_main,
+            args=(theirs, self._alive, self._check),
+            name="choreo-deep",
+            daemon=True,
         )
         process.start()
         theirs.close()  # only the child holds its end: its death ends our recv
@@ -711,6 +736,8 @@ class _DeepWorker:
         if process is not None and process.is_alive():
             process.kill()
         self._reap()
+        self._alive.close()
+        self._alive_writer.close()
         self._waiter.shutdown(wait=False)
 
     def _reap(self) -> None:

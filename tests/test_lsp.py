@@ -143,6 +143,11 @@ def _pipeline_codes(text: str) -> list[str]:
     return [d.code for d in lsp.check_text(SourceFile("t", text)).diagnostics]
 
 
+def _pipeline_codes_fast(text: str) -> list[str]:
+    """What the fast stages report for `text`: the server's first publication of it."""
+    return [d.code for d in lsp.check_text(SourceFile("t", text), "check").diagnostics]
+
+
 def _rng(line: int, start: int, end: int) -> types.Range:
     return types.Range(
         start=types.Position(line=line, character=start),
@@ -425,7 +430,7 @@ async def test_a_verifier_finding_is_published_after_the_fast_diagnostics(
 ) -> None:
     uri = _uri()
     text = (EXAMPLES / "thesis-7.4.choreo").read_text(encoding="utf-8")
-    fast_codes = [d.code for d in lsp.check_text(SourceFile("t", text), "check").diagnostics]
+    fast_codes = _pipeline_codes_fast(text)
     assert codes.ROBOTS_COLLIDE.code not in fast_codes  # only the verifier finds it
     _open(client, uri, text)
     fast = await _published(client, uri, FIRST_DIAGNOSTICS_S)
@@ -496,10 +501,6 @@ async def test_the_server_survives_a_crash_of_its_deep_worker(client: LanguageCl
     deep = await _settled(client, uri)
     assert (deep.version, _codes(deep)) == (2, _pipeline_codes(VALID))
     assert [p.version for p in PUBLISHED if p.uri == uri] == [1, 2, 2]
-
-
-def _pipeline_codes_fast(text: str) -> list[str]:
-    return [d.code for d in lsp.check_text(SourceFile("t", text), "check").diagnostics]
 
 
 # A server whose deep worker holds every deep check at a gate that never opens: it stays busy
