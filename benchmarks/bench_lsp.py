@@ -15,10 +15,20 @@ Also the in-process time of `check_source` on the same texts (no LSP, no debounc
 
 The generated scenario (benchmarks/bench_frontend.py's) ends in a show-structure error (C107),
 so `check_source` stops before the compile stage, as it does while a scenario is being
-written. An error-free scenario also goes through the compiler: its in-process `check_source`
-time on 2,000 lines is printed last (one run, uncached; skip it with --no-compile).
+written.
 
-Run: .venv/bin/python benchmarks/bench_lsp.py [--lines N] [--repeat R]
+The deep phase, on an error-free scenario (`tests/lsp_support.long_scenario`, --deep-lines
+long), whose compile and verify stages the server runs after publishing the fast diagnostics:
+* an edit after its deep check is done: the time to its fast, then its deep diagnostics;
+* a superseding edit: an edit made while the previous edit's deep check has run for half as
+  long as one takes; the time from it to its own deep diagnostics (the superseded check is
+  stopped at once: about one deep check; a design that lets it run to its end: about 1.5),
+  and to its fast diagnostics while the superseded check runs or is being stopped.
+With --compare REV, the same deep cases also run against the server of commit REV (its
+choreolang/lsp.py, with today's stages), one after the other in one run: compare the ratios.
+
+Run: .venv/bin/python benchmarks/bench_lsp.py [--lines N] [--repeat R] [--deep-lines N]
+     [--deep-repeat R] [--compare REV] [--no-fast] [--no-deep]
 """
 
 from __future__ import annotations
@@ -27,7 +37,9 @@ import argparse
 import asyncio
 import os
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -43,35 +55,55 @@ from pygls.lsp.client import LanguageClient  # noqa: E402
 from choreolang.lsp import DEBOUNCE_S  # noqa: E402
 from choreolang.pipeline import check_source  # noqa: E402
 from choreolang.source import SourceFile  # noqa: E402
+from tests.lsp_support import long_scenario  # noqa: E402
 
 HEADER_LINES = 6  # bench_frontend.generate writes a comment, robots, a 3-line groups block
 PAUSE_S = 0.4  # longer than the debounce: the next edit counts as "after a pause"
 KEYSTROKE_S = 0.04  # 25 keystrokes a second: a fast typist
 
 
-class Session:
-    """A client connected to `choreo lsp`, timing diagnostics per document version."""
+SERVER = [sys.executable, "-m", "choreolang", "lsp", "--stdio"]
 
-    def __init__(self) -> None:
+
+class Session:
+    """A client connected to `choreo lsp`, timing diagnostics per document version: the first
+    publication of a version (fast stages) and the second (deep stages, if they ran)."""
+
+    def __init__(self, server: list[str] | None = None) -> None:
         self.client = LanguageClient("bench-lsp", "1")
+        self.server = server or SERVER
         self.uri = (ROOT / "bench-2000.choreo").as_uri()
         self.version = 0
         self.arrived: dict[int, asyncio.Future[tuple[float, list[str]]]] = {}
+        self.deep: dict[int, asyncio.Future[tuple[float, list[str]]]] = {}
 
         @self.client.feature(types.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS)
         def published(params: types.PublishDiagnosticsParams) -> None:
             now = time.perf_counter()
-            future = self._future(params.version or 0)
-            if not future.done():
-                future.set_result((now, [str(d.code) for d in params.diagnostics]))
+            version = params.version or 0
+            found = (now, [str(d.code) for d in params.diagnostics])
+            for futures in (self.arrived, self.deep):  # the first, then the second
+                future = self._future(version, futures)
+                if not future.done():
+                    future.set_result(found)
+                    break
 
-    def _future(self, version: int) -> asyncio.Future[tuple[float, list[str]]]:
-        if version not in self.arrived:
-            self.arrived[version] = asyncio.get_running_loop().create_future()
-        return self.arrived[version]
+        @self.client.feature(types.WINDOW_LOG_MESSAGE)
+        def logged(params: types.LogMessageParams) -> None:
+            pass  # the server's log: not timed
+
+    def _future(
+        self,
+        version: int,
+        futures: dict[int, asyncio.Future[tuple[float, list[str]]]] | None = None,
+    ) -> asyncio.Future[tuple[float, list[str]]]:
+        futures = self.arrived if futures is None else futures
+        if version not in futures:
+            futures[version] = asyncio.get_running_loop().create_future()
+        return futures[version]
 
     async def start(self, text: str) -> None:
-        await self.client.start_io(sys.executable, "-m", "choreolang", "lsp", "--stdio")
+        await self.client.start_io(*self.server)
         await self.client.initialize_async(
             types.InitializeParams(capabilities=types.ClientCapabilities(), process_id=os.getpid())
         )
@@ -112,6 +144,11 @@ class Session:
     async def latency_s(self, sent: float, version: int) -> tuple[float, list[str]]:
         """Seconds from `sent` until the diagnostics of `version` arrived, and their codes."""
         arrived, found = await asyncio.wait_for(self.arrived[version], 30)
+        return arrived - sent, found
+
+    async def deep_latency_s(self, sent: float, version: int) -> tuple[float, list[str]]:
+        """Seconds from `sent` until the deep diagnostics of `version` arrived, and their codes."""
+        arrived, found = await asyncio.wait_for(self._future(version, self.deep), DEEP_TIMEOUT_S)
         return arrived - sent, found
 
     async def stop(self) -> None:
@@ -177,24 +214,61 @@ def in_process_s(text: str, repeat: int) -> float:
     return statistics.median(times)
 
 
-def error_free(lines: int) -> str:
-    """A scenario of `lines` lines that checks without errors, so the compile stage runs."""
-    header = ["robots R1:husky R2:husky R3:tradr R4:tradr", "square R1,R2;R3,R4 2.0 1.6"]
-    cycle = [
-        "move 2.5 0          # straight on",
-        "move 1.5 -30",
-        "circle 4 90 0.15",
-        "wait 1.5",
-        "spin 180",
-        'say "Hello, world"',
-        "speed 0.4",
-        "move 1.5 30",
-        "circle -4 90 0.15",
-        "square R1,R2;R3,R4 2.0 1.6",
-        "move 1 0",
-    ]
-    body = [cycle[i % len(cycle)] for i in range(lines - len(header))]
-    return "\n".join(header + body) + "\n"
+DEEP_TIMEOUT_S = 600  # a deep check of 2,000 lines takes tens of seconds, more on a busy machine
+
+
+async def run_deep(
+    text: str, repeat: int, server: list[str] | None = None
+) -> dict[str, list[float]]:
+    """The deep cases (see the module docstring) on an error-free `text`."""
+    lines = text.split("\n")
+    line = next(i for i in range(len(lines) // 2, len(lines)) if lines[i] == "move 1.5 -30")
+    numbers = iter(range(31, 10_000))
+    session = Session(server)
+    await session.start(text)
+    times: dict[str, list[float]] = {
+        case: [] for case in ("fast", "deep", "superseding fast", "superseding deep")
+    }
+    current = lines[line]
+    try:
+        await session.deep_latency_s(0.0, 1)  # the opening's deep check
+        for _ in range(repeat):
+            await asyncio.sleep(PAUSE_S)
+            new = f"move 1.5 -{next(numbers)}"
+            sent, version = session.change_line(line, current, new)
+            current = new
+            fast_s, found = await session.latency_s(sent, version)
+            assert not any(code.startswith(("P", "C1")) for code in found), found
+            deep_s, _ = await session.deep_latency_s(sent, version)
+            times["fast"].append(fast_s)
+            times["deep"].append(deep_s)
+            await asyncio.sleep(PAUSE_S)
+            new = f"move 1.5 -{next(numbers)}"
+            sent, version = session.change_line(line, current, new)
+            current = new
+            await asyncio.sleep(deep_s / 2)  # its deep check is half done
+            new = f"move 1.5 -{next(numbers)}"
+            sent, version = session.change_line(line, current, new)
+            current = new
+            times["superseding fast"].append((await session.latency_s(sent, version))[0])
+            times["superseding deep"].append((await session.deep_latency_s(sent, version))[0])
+    finally:
+        await session.stop()
+    return times
+
+
+def old_server(revision: str, folder: Path) -> list[str]:
+    """The command of the language server of `revision`: its lsp.py with today's stages."""
+    old = subprocess.run(
+        ["git", "-C", str(ROOT), "show", f"{revision}:choreolang/lsp.py"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+    (folder / "choreo_lsp_old.py").write_text(old, encoding="utf-8")
+    code = f"import sys; sys.path.insert(0, {str(folder)!r}); import choreo_lsp_old as m; "
+    code += "m.serve_stdio()"
+    return [sys.executable, "-c", code]
 
 
 def describe(name: str, values: list[float]) -> str:
@@ -210,11 +284,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--lines", type=int, default=2000, help="scenario length (default 2000)")
     parser.add_argument("--repeat", type=int, default=12, help="edits per case (default 12)")
     parser.add_argument(
-        "--no-compile", action="store_true", help="skip the error-free (compiling) scenario"
+        "--deep-lines", type=int, default=2000, help="error-free scenario length (default 2000)"
     )
+    parser.add_argument("--deep-repeat", type=int, default=2, help="deep cases (default 2)")
+    parser.add_argument("--compare", metavar="REV", help="also run the deep cases on REV's server")
+    parser.add_argument("--no-fast", action="store_true", help="skip the fast cases")
+    parser.add_argument("--no-deep", action="store_true", help="skip the deep cases")
     args = parser.parse_args(argv)
 
-    text = generate(args.lines - HEADER_LINES)
+    print(f"machine: {machine()}")
+    print(f"debounce {DEBOUNCE_S * 1000:.0f} ms (trailing edge; an edit after a pause: none)\n")
+    if not args.no_fast:
+        fast_cases(args.lines, args.repeat)
+    if not args.no_deep:
+        deep_cases(args.deep_lines, args.deep_repeat, args.compare)
+    return 0
+
+
+def fast_cases(line_count: int, repeat: int) -> None:
+    text = generate(line_count - HEADER_LINES)
     lines = text.split("\n")
     middle = next(
         i for i in range(len(lines) // 2, len(lines)) if lines[i].startswith("move 1.5 -30")
@@ -223,14 +311,12 @@ def main(argv: list[str] | None = None) -> int:
     broken_lines[middle] = lines[middle].replace("-30", "-30x")
     broken = "\n".join(broken_lines)
 
-    print(f"choreo lsp benchmark: {len(lines) - 1} lines, edit at line {middle + 1}")
-    print(f"machine: {machine()}")
-    print(f"debounce {DEBOUNCE_S * 1000:.0f} ms (trailing edge; an edit after a pause: none)\n")
+    print(f"fast phase: {len(lines) - 1} lines, edit at line {middle + 1}")
     parses_ms, broken_ms = (in_process_s(t, 5) * 1000 for t in (text, broken))
     print(f"check_source in process, median of 5: parses {parses_ms:.0f} ms, ", end="")
     print(f"with a parse error {broken_ms:.0f} ms\n")
 
-    times = asyncio.run(run_lsp(text, middle, args.repeat))
+    times = asyncio.run(run_lsp(text, middle, repeat))
     print("| change → diagnostics published | median | p90 | max | n |")
     print("|---|---|---|---|---|")
     print(describe("edit after a pause, still parses", times["valid"]))
@@ -242,18 +328,37 @@ def main(argv: list[str] | None = None) -> int:
     steady = f"{DEBOUNCE_S * 1.2 * 1000:.0f} ms keystrokes"
     print(describe(f"end of 13 keystrokes ({steady}), line broken", times["steady"]))
     worst = max(statistics.median(v) for v in times.values()) * 1000
-    print(f"\nworst median {worst:.0f} ms (target ≤ 300 ms): {'met' if worst <= 300 else 'MISSED'}")
-    if not args.no_compile:
-        source = SourceFile("bench", error_free(args.lines))
-        start = time.perf_counter()
-        found = check_source(source).diagnostics
-        seconds = time.perf_counter() - start
-        errors = sum(d.is_error for d in found)
+    print(
+        f"\nworst median {worst:.0f} ms (target ≤ 300 ms): {'met' if worst <= 300 else 'MISSED'}\n"
+    )
+
+
+def deep_cases(line_count: int, repeat: int, compare: str | None) -> None:
+    text = long_scenario(line_count)
+    source = SourceFile("bench", text)
+    start = time.perf_counter()
+    found = check_source(source).diagnostics
+    seconds = time.perf_counter() - start
+    assert not any(d.is_error for d in found), [d.code for d in found if d.is_error]
+    print(f"deep phase: error-free {source.line_count}-line scenario")
+    print(f"check_source in process (every stage), one run: {seconds:.1f} s\n")
+    runs = {"this server": asyncio.run(run_deep(text, repeat))}
+    if compare is not None:
+        with tempfile.TemporaryDirectory() as folder:
+            runs[f"server of {compare}"] = asyncio.run(
+                run_deep(text, repeat, old_server(compare, Path(folder)))
+            )
+    print("| change → diagnostics published | server | median | p90 | max | n |")
+    print("|---|---|---|---|---|---|")
+    for name, times in runs.items():
+        for case in times:
+            print(describe(case, times[case]).replace(" |", f" | {name} |", 1))
+    print()
+    for name, times in runs.items():
+        ratio = statistics.median(times["superseding deep"]) / statistics.median(times["deep"])
         print(
-            f"\nerror-free {source.line_count}-line scenario ({errors} errors, compile stage "
-            f"included), check_source in process, one run: {seconds * 1000:.0f} ms"
+            f"{name}: superseding edit's deep diagnostics / an edit's after a pause: {ratio:.2f}×"
         )
-    return 0
 
 
 if __name__ == "__main__":

@@ -13,13 +13,13 @@ An edit of a document (or closing it) while its deep check runs stops that check
 worker process is killed, which frees its core for the deep check of the new text, and a new
 worker is started and warms up meanwhile. Being a process, the deep check never holds the
 server's GIL, so the fast check of the next edit and the reading of the client's messages do
-not wait for it. The worker is started with "spawn" (as on Windows and macOS), imports choreo
-once and stays; it sends the diagnostics back as plain data. If it dies, the server logs it,
-starts another, and the document keeps its fast diagnostics until its next edit. It never
-outlives the server: `shutdown` and `exit` stop it, so does the client closing the connection,
-and a worker whose server died (even killed) ends at once. The server logs to the client
-(`window/logMessage`, type Log) when a deep check starts and when one is abandoned, with the
-worker's pid.
+not wait for it. Workers are forked from a "forkserver" that has imported the deep stages once
+(spawned where there is none, on Windows); a worker stays for the next deep checks and sends
+the diagnostics back as plain data. If it dies, the server logs it, starts another, and the
+document keeps its fast diagnostics until its next edit. No worker outlives the server:
+`shutdown` and `exit` stop it, so does the client closing the connection, and a worker whose
+server died (even killed) ends at once. The server logs to the client (`window/logMessage`,
+type Log) when a deep check starts and when one is abandoned, with the worker's pid.
 
 Formatting is `choreo fmt`'s (`fmt.format_source`), sent as edits of the changed lines only.
 Positions are worked out from spans exactly as `choreolang.render` does (`SourceFile.position`),
