@@ -633,6 +633,13 @@ def _deep_worker_main(conn: Connection, alive: Connection, check: DeepCheck) -> 
             return  # the server is gone
 
 
+def _exchange(conn: Connection, job: tuple[str, str, str, str]) -> Any:
+    """Send a job and wait for its reply (on a thread: a long text fills the pipe until the
+    worker reads it, and the reply takes as long as the deep check)."""
+    conn.send(job)
+    return conn.recv()
+
+
 _PRELOAD = ["choreolang.lsp", "choreolang.compiler", "choreolang.verify"]
 
 
@@ -705,9 +712,8 @@ class _DeepWorker:
         self._cancelled = False
         self.busy_with = uri
         try:
-            conn.send(job)
             reply: tuple[str, Any] = await asyncio.get_running_loop().run_in_executor(
-                self._waiter, conn.recv
+                self._waiter, _exchange, conn, job
             )
             return reply
         except (EOFError, OSError):
@@ -776,7 +782,10 @@ class ChoreoLanguageServer(LanguageServer):
         # the compile and verify stages, in a process of their own: the fast checks of later
         # edits (and of other documents) do not wait for them, and an edit stops them
         self._deep_worker = _DeepWorker(deep_check)
-        self._deep_worker.start()  # it warms up while the client initialises
+        try:
+            self._deep_worker.start()  # it warms up while the client initialises
+        except Exception:  # it is tried again when a deep check wants it; the server stays
+            logger.exception("could not start the deep checker")
         self._deep_wanted: dict[str, int | None] = {}  # the version to deep-check, per document
         self._deep_in_flight: set[str] = set()  # documents being deep-checked now
         self._timers: dict[str, asyncio.TimerHandle] = {}  # trailing checks, waiting

@@ -69,3 +69,8 @@ def children(pid: int) -> set[int]:
         except OSError:
             continue
     return found
+
+
+def failing_deep_check(name: str, text: str, uri: str, encoding: str) -> list[Any]:
+    """A deep check with a bug outside choreo's stages (which `lsp.check_text` catches)."""
+    raise RuntimeError(f"no deep check of {name} today")

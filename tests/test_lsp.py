@@ -550,11 +550,13 @@ class _InProcess:
     """A `ChoreoLanguageServer` driven directly (no client), its deep stage held at a gate: a
     file that the deep check (`lsp_support.held_deep_check`, in the worker process) waits for."""
 
-    def __init__(self, monkeypatch: pytest.MonkeyPatch, folder: Path) -> None:
+    def __init__(
+        self, monkeypatch: pytest.MonkeyPatch, folder: Path, deep: lsp.DeepCheck | None = None
+    ) -> None:
         self.folder = folder
         self.published: list[types.PublishDiagnosticsParams] = []
         self.logged: list[str] = []
-        deep = functools.partial(lsp_support.held_deep_check, str(folder))
+        deep = deep or functools.partial(lsp_support.held_deep_check, str(folder))
         self.server = lsp.ChoreoLanguageServer(debounce_s=0.05, deep_check=deep)
         monkeypatch.setattr(self.server.protocol, "_workspace", Workspace(None))
         monkeypatch.setattr(self.server, "text_document_publish_diagnostics", self.published.append)
@@ -683,6 +685,22 @@ async def test_a_deep_check_of_another_document_is_not_stopped(
     deep = await run.publication(3, WAIT_S)
     assert (deep.uri, deep.version, _codes(deep)) == (run.uri, 1, _pipeline_codes(VALID))
     await run.close()
+
+
+@pytest.mark.asyncio
+async def test_a_failing_deep_check_is_logged_and_the_worker_stays(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    run = _InProcess(monkeypatch, tmp_path, lsp_support.failing_deep_check)
+    run.open(VALID)
+    await run.publication(1, WAIT_S)
+    await _logged(lambda: run.logged, r"(?s)checking .* failed: .*no deep check of .* today")
+    pid = run.server._deep_worker.pid
+    assert pid is not None and lsp_support.is_running(pid)
+    run.open(BROKEN, _uri())  # the server carries on
+    assert any(code.startswith("P") for code in _codes(await run.publication(2, WAIT_S)))
+    await run.close()
+    assert len(run.published) == 2  # the fast diagnostics stand for the failed deep check
 
 
 # ---------------------------------------------------------------------------- positions
