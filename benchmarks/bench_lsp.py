@@ -24,7 +24,7 @@ long), whose compile and verify stages the server runs after publishing the fast
   long as one takes; the time from it to its own deep diagnostics (the superseded check is
   stopped at once: about one deep check; a design that lets it run to its end: about 1.5),
   and to its fast diagnostics while the superseded check runs or is being stopped.
-With --compare REV, the same deep cases also run against the server of commit REV (its
+With --compare REV, every case also runs against the server of commit REV (its
 choreolang/lsp.py, with today's stages), one after the other in one run: compare the ratios.
 
 Run: .venv/bin/python benchmarks/bench_lsp.py [--lines N] [--repeat R] [--deep-lines N]
@@ -157,13 +157,15 @@ class Session:
         await self.client.stop()
 
 
-async def run_lsp(text: str, line: int, repeat: int) -> dict[str, list[float]]:
+async def run_lsp(
+    text: str, line: int, repeat: int, server: list[str] | None = None
+) -> dict[str, list[float]]:
     lines = text.split("\n")
     original = lines[line]
     assert original.startswith("move 1.5 -30"), original
     valid = [original, original.replace("-30", "-31")]
     broken = original.replace("-30", "-30x")  # a malformed number
-    session = Session()
+    session = Session(server)
     await session.start(text)
     times: dict[str, list[float]] = {
         case: [] for case in ("valid", "break", "fix", "burst", "burst-broken", "steady")
@@ -287,21 +289,25 @@ def main(argv: list[str] | None = None) -> int:
         "--deep-lines", type=int, default=2000, help="error-free scenario length (default 2000)"
     )
     parser.add_argument("--deep-repeat", type=int, default=2, help="deep cases (default 2)")
-    parser.add_argument("--compare", metavar="REV", help="also run the deep cases on REV's server")
+    parser.add_argument("--compare", metavar="REV", help="also run every case on REV's server")
     parser.add_argument("--no-fast", action="store_true", help="skip the fast cases")
     parser.add_argument("--no-deep", action="store_true", help="skip the deep cases")
     args = parser.parse_args(argv)
 
     print(f"machine: {machine()}")
     print(f"debounce {DEBOUNCE_S * 1000:.0f} ms (trailing edge; an edit after a pause: none)\n")
-    if not args.no_fast:
-        fast_cases(args.lines, args.repeat)
-    if not args.no_deep:
-        deep_cases(args.deep_lines, args.deep_repeat, args.compare)
+    with tempfile.TemporaryDirectory() as folder:
+        servers: dict[str, list[str] | None] = {"this server": None}
+        if args.compare is not None:
+            servers[f"server of {args.compare}"] = old_server(args.compare, Path(folder))
+        if not args.no_fast:
+            fast_cases(args.lines, args.repeat, servers)
+        if not args.no_deep:
+            deep_cases(args.deep_lines, args.deep_repeat, servers)
     return 0
 
 
-def fast_cases(line_count: int, repeat: int) -> None:
+def fast_cases(line_count: int, repeat: int, servers: dict[str, list[str] | None]) -> None:
     text = generate(line_count - HEADER_LINES)
     lines = text.split("\n")
     middle = next(
@@ -316,24 +322,33 @@ def fast_cases(line_count: int, repeat: int) -> None:
     print(f"check_source in process, median of 5: parses {parses_ms:.0f} ms, ", end="")
     print(f"with a parse error {broken_ms:.0f} ms\n")
 
-    times = asyncio.run(run_lsp(text, middle, repeat))
-    print("| change → diagnostics published | median | p90 | max | n |")
-    print("|---|---|---|---|---|")
-    print(describe("edit after a pause, still parses", times["valid"]))
-    print(describe("edit after a pause, breaks a line", times["break"]))
-    print(describe("edit after a pause, fixes it", times["fix"]))
     keys = f"{KEYSTROKE_S * 1000:.0f} ms keystrokes"
-    print(describe(f"end of a burst ({keys}), parses", times["burst"]))
-    print(describe(f"end of a burst ({keys}), line broken", times["burst-broken"]))
     steady = f"{DEBOUNCE_S * 1.2 * 1000:.0f} ms keystrokes"
-    print(describe(f"end of 13 keystrokes ({steady}), line broken", times["steady"]))
-    worst = max(statistics.median(v) for v in times.values()) * 1000
-    print(
-        f"\nworst median {worst:.0f} ms (target ≤ 300 ms): {'met' if worst <= 300 else 'MISSED'}\n"
-    )
+    cases = {
+        "valid": "edit after a pause, still parses",
+        "break": "edit after a pause, breaks a line",
+        "fix": "edit after a pause, fixes it",
+        "burst": f"end of a burst ({keys}), parses",
+        "burst-broken": f"end of a burst ({keys}), line broken",
+        "steady": f"end of 13 keystrokes ({steady}), line broken",
+    }
+    runs = {
+        name: asyncio.run(run_lsp(text, middle, repeat, server)) for name, server in servers.items()
+    }
+    print("| change → diagnostics published | server | median | p90 | max | n |")
+    print("|---|---|---|---|---|---|")
+    for case, title in cases.items():
+        for name, times in runs.items():
+            print(describe(title, times[case]).replace(" |", f" | {name} |", 1))
+    print()
+    for name, times in runs.items():
+        worst = max(statistics.median(v) for v in times.values()) * 1000
+        verdict = "met" if worst <= 300 else "MISSED"
+        print(f"{name}: worst median {worst:.0f} ms (target ≤ 300 ms): {verdict}")
+    print()
 
 
-def deep_cases(line_count: int, repeat: int, compare: str | None) -> None:
+def deep_cases(line_count: int, repeat: int, servers: dict[str, list[str] | None]) -> None:
     text = long_scenario(line_count)
     source = SourceFile("bench", text)
     start = time.perf_counter()
@@ -342,17 +357,18 @@ def deep_cases(line_count: int, repeat: int, compare: str | None) -> None:
     assert not any(d.is_error for d in found), [d.code for d in found if d.is_error]
     print(f"deep phase: error-free {source.line_count}-line scenario")
     print(f"check_source in process (every stage), one run: {seconds:.1f} s\n")
-    runs = {"this server": asyncio.run(run_deep(text, repeat))}
-    if compare is not None:
-        with tempfile.TemporaryDirectory() as folder:
-            runs[f"server of {compare}"] = asyncio.run(
-                run_deep(text, repeat, old_server(compare, Path(folder)))
-            )
+    runs = {name: asyncio.run(run_deep(text, repeat, server)) for name, server in servers.items()}
     print("| change → diagnostics published | server | median | p90 | max | n |")
     print("|---|---|---|---|---|---|")
-    for name, times in runs.items():
-        for case in times:
-            print(describe(case, times[case]).replace(" |", f" | {name} |", 1))
+    titles = {
+        "fast": "edit after a pause: its fast diagnostics",
+        "deep": "edit after a pause: its deep diagnostics",
+        "superseding fast": "superseding edit: its fast diagnostics",
+        "superseding deep": "superseding edit: its deep diagnostics",
+    }
+    for case, title in titles.items():
+        for name, times in runs.items():
+            print(describe(title, times[case]).replace(" |", f" | {name} |", 1))
     print()
     for name, times in runs.items():
         ratio = statistics.median(times["superseding deep"]) / statistics.median(times["deep"])
