@@ -294,9 +294,13 @@ def test_a_split_without_newvl_copies_the_parent_leader() -> None:
 
 
 def test_robots_stopped_in_a_curve_turn_on_the_spot_to_the_new_heading() -> None:
-    """showcase: the back row stopped in the arc; before its new leader moves it turns to the
+    """The back row stopped in the arc; before its new leader moves it turns to the
     formation's heading where it stands — the slot does not move while it turns."""
-    plan = plan_of((EXAMPLES / "showcase.choreo").read_text("utf-8"))
+    plan = plan_of(
+        "robots R1 R2 R3 R4\ngroups\nfront R1 R2\nback R3 R4\nstart\n"
+        "grid R1,R2;R3,R4 2.0 1.6\nmove 3 0\ncircle 3 90 0.15\n"
+        "row R1,R2 0 1.6\nrow R3,R4 0 1.6\nnewVL\nmove 2 0 front\nmove 2 0 back\n"
+    )
     split = next(e for e in plan.events if e.kind == "newVL" and "R3" in e.roles)
     assert split.t_end_s > split.t_s
     ts = np.linspace(split.t_s, split.t_end_s, 200)
