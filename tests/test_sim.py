@@ -10,14 +10,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from choreo_runtime.robot import Mode
+from choreo_runtime.robot import Mode, RobotRuntime
 from choreo_runtime.safety import STOP_SENTENCE
 
 from choreolang.cli import main
 from choreolang.sim import ActuatorConfig, SimConfig, SimulationError, simulate
 from choreolang.sim.metrics import METRIC_KEYS
 from choreolang.world import load_world
-from tests.sim_plans import compiled
+from tests.sim_plans import EXAMPLES, compiled, plan_of
 
 WORLDS = Path(__file__).resolve().parent.parent / "examples" / "worlds"
 
@@ -168,18 +168,23 @@ def test_two_robots_held_back_by_a_spectator_resume_without_blocking_each_other(
 
 
 @pytest.mark.parametrize(
-    ("listing", "start_s", "path"),
+    ("listing", "start_s", "path", "shape_m"),
     [
         # She crosses Listing 7.2's path and walks on to the wall, out of the way (where
         # the world has her stand, 0.36 m beside R2's path, R2's straight lane would hold
         # the show until she leaves).
-        ("plan_7_2", 3.0, ((6.3, 9.5), (6.3, 0.35))),
-        # She stands on R2's path at first, then walks along the formation's.
-        ("plan_7_1", 8.0, ((3.6, 5.1), (9.5, 5.1))),
+        ("plan_7_2", 3.0, ((6.3, 9.5), (6.3, 0.35)), 0.03),
+        # She stands on R2's path at first, where it turns right, then walks along the
+        # formation's. The lanes follow the turn: R2 stops for her at plan time 1.4 s, at
+        # 0.72 m/s, 0.92 m before her along the lane (straight lanes saw her only in the
+        # turn, at 3.2 s, and passed her at 0.22 m instead of 0.68 m), and R1 drives on for
+        # the hold's 0.3 s latency: the pair drifts apart by 0.075 m before the formation
+        # stands (0.024 m at 3.2 s).
+        ("plan_7_1", 8.0, ((3.6, 5.1), (9.5, 5.1)), 0.08),
     ],
 )
 def test_a_robot_held_back_by_a_spectator_holds_the_formation_and_none_catches_up_into_another(
-    listing, start_s, path, request
+    listing, start_s, path, shape_m, request
 ):
     # Without the formation hold the robot she held back falls behind its slot and catches up
     # at up to 1 m/s ignoring its on-plan teammate: in Listing 7.1 R2 runs into R1 (pair
@@ -192,7 +197,7 @@ def test_a_robot_held_back_by_a_spectator_holds_the_formation_and_none_catches_u
     assert {h["robot"] for h in holds} == {"R1", "R2"}
     for k in range(0, len(holds), 2):  # both robots froze at the same plan instant
         assert holds[k]["plan_time_s"] == holds[k + 1]["plan_time_s"]
-    assert m["formation"]["max_pair_error_m"] <= 0.03  # the shape is kept through the hold
+    assert m["formation"]["max_pair_error_m"] <= shape_m  # the shape is kept through the hold
     sim = result.simulation
     for i, role in enumerate(sim.roles):
         last_slot = sim.world.to_world(*plan.slot_pose(role, plan.duration))
@@ -208,6 +213,35 @@ def test_a_spectator_standing_beside_the_path_is_passed_without_a_stop(plan_7_1)
     m = simulate(plan_7_1, world, seed=1).metrics
     assert m["min_clearance_m"]["spectators"] == pytest.approx(0.5, abs=0.03)
     assert m["stops"] == [] and m["collisions"] == []
+
+
+def test_on_a_curve_beside_a_wall_the_lanes_follow_the_curve_and_nobody_stops(
+    tmp_path, monkeypatch
+):
+    # Listing 6.3 with a 2.0 m row gap (the speed benchmark's plan) in the benchmark's hall,
+    # started 0.3 m farther from the wall x = 0 so that the plan verifies there: R1's closing
+    # circle passes the wall at 0.2 m, heading towards it for a while before it curves away.
+    # A straight front lane reaches the wall there; the lane along the planned curve does not.
+    plan = plan_of((EXAMPLES / "thesis-6.3.choreo").read_text().replace(" 1.2 ", " 2.0 "))
+    hall = (WORLDS / "sim-thesis-6.3-wide.toml").read_text()
+    assert "x_m = 5.0" in hall
+    path = tmp_path / "hall.toml"
+    path.write_text(hall.replace("x_m = 5.0", "x_m = 5.3"))
+    world = load_world(path)
+    result = simulate(plan, world, seed=1)
+    m = result.metrics
+    assert m["stops"] == [] and m["holds"] == [] and m["collisions"] == []
+    assert m["min_clearance_m"]["walls"] < 0.3
+    sim = result.simulation
+    for i, role in enumerate(sim.roles):
+        last_slot = sim.world.to_world(*plan.slot_pose(role, plan.duration))
+        assert math.dist(sim.body.poses[i, :2], last_slot[:2]) < 0.05, role
+    assert result.ok
+    # With straight lanes R1 stopped for the wall for good, and the formation held with it.
+    monkeypatch.setattr(RobotRuntime, "_path_curvature", lambda self, plan_time: 0.0)
+    straight = simulate(plan, world, seed=1).metrics
+    assert [(s["robot"], s["ended"]) for s in straight["stops"]] == [("R1", False)]
+    assert straight["holds"] and not any(h["ended"] for h in straight["holds"])
 
 
 def test_a_lidar_dropout_stops_the_robot_within_one_control_period_in_its_error_state(

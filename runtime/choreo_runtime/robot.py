@@ -57,6 +57,8 @@ import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Dict, List, Optional, Sequence, Tuple, Union
 
+import numpy as np
+
 if TYPE_CHECKING:
     from numpy.typing import NDArray
 
@@ -109,6 +111,10 @@ class Mode:
 
 
 OPERATOR_COMMANDS = ("stop", "pause", "resume", "reset")
+
+LANE_HORIZON_S = 3.0
+"""How far ahead in plan time the stop lanes look along the planned path (`_path_curvature`)."""
+LANE_SAMPLES = 16
 
 
 @dataclass(frozen=True)
@@ -316,6 +322,12 @@ class RobotRuntime:
         self.safety = SafetyMonitor(
             self.spec.length_m, self.spec.width_m, self.spec.a_max_m_s2, cfg, self.spec.v_max_m_s
         )
+        self._lane_reach_m = (
+            0.5 * self.spec.length_m
+            + self.safety.limit_front(self.spec.v_max_m_s)
+            + cfg.release_margin_m
+        )
+        """How far ahead the stop lanes matter: the bumper plus the release distance."""
         self.watchdog = Watchdog(cfg.lidar_timeout_s, cfg.max_pose_failures, cfg.pose_timeout_s)
         self.announcer = Announcer(cfg.beep_period_s)
         self.lag = LagPredictor(self.config.actuator_lag_s)
@@ -636,9 +648,8 @@ class RobotRuntime:
         if pose is not None:
             v_meas = self.history.speed(pose_t) or 0.0
             last_v = self._last_command.v_m_s
-            safety_state = self.safety.assess(
-                pose, last_v if abs(last_v) >= abs(v_meas) else v_meas, t
-            )
+            v_now = last_v if abs(last_v) >= abs(v_meas) else v_meas
+            safety_state = self.safety.assess(pose, v_now, t, self._path_curvature(plan_time))
         command, blocked = gate(desired, safety_state)
         if self.mode != Mode.RUNNING:
             command, blocked = STOP, False
@@ -686,6 +697,27 @@ class RobotRuntime:
         if self.config.keep_record:
             self.run_record.append(record)
         return StepOutput(t, command, sync_message, state, tuple(events), record)
+
+    def _path_curvature(self, plan_time: Optional[float]) -> float:
+        """Curvature (1/m) of the path the robot is about to drive, for the stop lanes: that
+        of the circle tangent to its slot's heading at plan time (frozen in a formation hold:
+        the path it will go on along) through where the slot will be once it has driven the
+        lanes' reach (the bumper plus the release distance), or `LANE_HORIZON_S` later.
+        Through that point, not the slot's curvature now: at the end of a corner the path
+        straightens and at its start it tightens, within the reach. 0 — straight lanes —
+        unless running, and while the slot turns on the spot or stands (|v| < 1 mm/s): the
+        robot then does not advance along any arc."""
+        if self.mode != Mode.RUNNING or plan_time is None:
+            return 0.0
+        ts = plan_time + np.linspace(0.0, LANE_HORIZON_S, LANE_SAMPLES)
+        states = self.plan.slot_states(self.role, ts)
+        if abs(states[0, 3]) < 1e-3:
+            return 0.0
+        steps = np.hypot(np.diff(states[:, 0]), np.diff(states[:, 1]))
+        k = min(int(np.searchsorted(np.cumsum(steps), self._lane_reach_m)) + 1, len(ts) - 1)
+        dx, dy, _ = relative(tuple(states[0, :3]), tuple(states[k, :3]))
+        d2 = dx * dx + dy * dy
+        return 2.0 * dy / d2 if d2 > 1e-6 else 0.0
 
     # --- the formation hold ---------------------------------------------------------------
 

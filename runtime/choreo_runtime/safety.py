@@ -27,6 +27,8 @@ Obstacle detection (thesis §5.2), per cloud, all numpy over the whole cloud:
    that stopped is behind its slot and will speed up to catch up, and with a release at the
    standstill distance it would creep towards the obstacle in stop-and-go steps.
    `stop_front` blocks forward motion only: reversing away stays possible (and vice versa).
+   The lanes follow the arc the robot is about to drive (`lane_distances`' curvature; the
+   robot takes it from its slot's planned path): distances are arc lengths along it.
 5. Walking people: a point whose place the cloud 0.3 s older saw free (its ray went farther)
    and near which that cloud had no point is something that moved in — a person walking
    (`walked_in`). For those points the lanes reach farther sideways: as far as a person walks
@@ -326,19 +328,47 @@ def mask_teammates(
 
 
 def lane_distances(
-    points_xy: NDArray[Any], length_m: float, width_m: float, side_margin_m: Any
+    points_xy: NDArray[Any],
+    length_m: float,
+    width_m: float,
+    side_margin_m: Any,
+    curvature_1_m: float = 0.0,
 ) -> Tuple[float, float]:
     """(front_m, rear_m): distance from the front (rear) bumper of the nearest point in the
     front (rear) half of the stop lane; 0 for a point inside the footprint, inf if none.
     `side_margin_m`: how far the lane reaches beyond the sides, one for all points or an
-    array with one per point."""
+    array with one per point.
+
+    `curvature_1_m` (1/m, > 0 turning left): the lanes follow the arc the robot is about to
+    drive, about its turning centre (0, 1/κ): a point's distance ahead is its arc length
+    along the arc beyond the bumper, its offset from the lane's middle its distance from the
+    arc, and the outer side widens by what the footprint's outer corners sweep beyond it.
+    |κ| is bounded so that the turning centre stays outside the lane (1 / the lane's half
+    width); a point beyond half the circle counts in the part nearer to it along the arc.
+    κ = 0 (or |κ| < 1e-9, or NaN): the straight lanes, exactly."""
     if len(points_xy) == 0:
         return math.inf, math.inf
     x = points_xy[:, 0]
     y = points_xy[:, 1]
-    in_lane = np.abs(y) <= 0.5 * width_m + side_margin_m
-    xl = x[in_lane]
+    half_w = 0.5 * width_m + side_margin_m
+    k_max = 1.0 / float(np.max(half_w))
+    k = min(max(curvature_1_m, -k_max), k_max)
     half = 0.5 * length_m
+    if not abs(k) >= 1e-9:  # NaN too: straight
+        along, offset = x, y
+    else:
+        # Polar coordinates about the turning centre, written in κ so that nothing blows up
+        # as κ → 0: q / |κ| and κx / |κ| are the point's place seen from the centre.
+        x = x.astype(np.float64)
+        y = y.astype(np.float64)
+        q = 1.0 - k * y
+        along = np.arctan2(abs(k) * x, q) / abs(k)
+        offset = (2.0 * y - k * (x * x + y * y)) / (1.0 + np.hypot(k * x, q))
+        b, ak = 0.5 * width_m, abs(k)
+        sweep = half * half * ak / (math.hypot(1.0 + b * ak, half * ak) + 1.0 + b * ak)
+        half_w = half_w + np.where(k * offset < 0.0, sweep, 0.0)  # the outer side
+    in_lane = np.abs(offset) <= half_w
+    xl = along[in_lane]
     front = xl[xl >= 0.0]
     rear = xl[xl < 0.0]
     front_m = max(float(front.min()) - half, 0.0) if len(front) else math.inf
@@ -509,8 +539,10 @@ class SafetyMonitor:
         self._seen: List[Tuple[float, Pose, NDArray[Any]]] = []
         """(stamp, pose then, x, y in base_link then) of the recent clouds' obstacle points,
         teammates excluded."""
-        # Speed (signed) the flags were last decided on; process_cloud re-uses it.
+        # Speed (signed) and path curvature the flags were last decided on; process_cloud
+        # re-uses them.
         self._speed_m_s = 0.0
+        self._curvature_1_m = 0.0
 
     def limit_front(self, speed_m_s: float) -> float:
         """Front stop distance (m) at forward speed `speed_m_s`."""
@@ -575,7 +607,9 @@ class SafetyMonitor:
             stamp_s, arrival_s, pose_at_stamp, points, n_input, n_masked, walking
         )
         points_now = self.points_at(pose_now)
-        state = self._decide(points_now, walking, self._speed_m_s, arrival_s - stamp_s)
+        state = self._decide(
+            points_now, walking, self._speed_m_s, arrival_s - stamp_s, self._curvature_1_m
+        )
         return ObstacleReport(stamp_s, arrival_s, state, points_now, n_input, n_masked)
 
     def _walked_in(
@@ -627,18 +661,24 @@ class SafetyMonitor:
         return transform_points(shift, cloud.points_xy)
 
     def assess(
-        self, pose_now: Optional[Pose], v_now_m_s: float, t_s: Optional[float] = None
+        self,
+        pose_now: Optional[Pose],
+        v_now_m_s: float,
+        t_s: Optional[float] = None,
+        curvature_1_m: float = 0.0,
     ) -> SafetyState:
         """Update and return the stop flags for a robot at `pose_now` moving at `v_now_m_s`
         (signed, m/s: the larger in magnitude of commanded and measured speed) at time `t_s`
-        (robot clock; None: the cloud's age at arrival is used to widen the lanes)."""
+        (robot clock; None: the cloud's age at arrival is used to widen the lanes), about to
+        drive a path of curvature `curvature_1_m` (the lanes follow it: `lane_distances`)."""
         self._speed_m_s = v_now_m_s
+        self._curvature_1_m = curvature_1_m
         cloud = self.cloud
         age_s = 0.0
         if cloud is not None:
             age_s = (t_s if t_s is not None else cloud.arrival_s) - cloud.stamp_s
         walking = None if cloud is None else cloud.walking
-        return self._decide(self.points_at(pose_now), walking, v_now_m_s, age_s)
+        return self._decide(self.points_at(pose_now), walking, v_now_m_s, age_s, curvature_1_m)
 
     def side_margin(self, age_s: float, speed_m_s: float = 0.0) -> float:
         """How far beyond the robot's sides the lanes reach for a cloud `age_s` old, at
@@ -656,6 +696,7 @@ class SafetyMonitor:
         walking: Optional[NDArray[Any]],
         v_m_s: float,
         age_s: float,
+        curvature_1_m: float = 0.0,
     ) -> SafetyState:
         cfg = self.config
         side_m = self.side_margin(age_s, v_m_s)
@@ -668,7 +709,9 @@ class SafetyMonitor:
             # Walking people get the wide lanes; walls, boxes, people standing and teammates
             # (whose motion their broadcasts tell) the fixed ones.
             side = np.where(walking, side_m, cfg.side_margin_m)
-        front_m, rear_m = lane_distances(points_now, self.length_m, self.width_m, side)
+        front_m, rear_m = lane_distances(
+            points_now, self.length_m, self.width_m, side, curvature_1_m
+        )
         front_limit = self.limit_front(max(v_m_s, 0.0))
         rear_limit = self.limit_rear(max(-v_m_s, 0.0))
         release_front = self.limit_front(self.v_max_m_s) + cfg.release_margin_m

@@ -17,6 +17,7 @@ from choreo_runtime.safety import (
     Watchdog,
     crop_cloud,
     gate,
+    lane_distances,
     mask_teammates,
     stop_distance,
     unseen_points,
@@ -218,6 +219,81 @@ def test_the_cloud_is_shifted_by_the_robots_motion_since_the_stamp():
     then, now = (1.0, 2.0, math.pi / 2), (1.0, 2.21, math.pi / 2)
     report = m.process_cloud(10.0, 9.7, cloud((2.0, 0.0, 0.5)), then, now)
     np.testing.assert_allclose(report.points_xy, [[1.79, 0.0]], atol=1e-6)
+
+
+# --- curved lanes ---------------------------------------------------------------------------
+
+R_TURN = 1.5  # a left turn of radius 1.5 m: the turning centre at (0, 1.5)
+
+
+def wall(x0: float, x1: float) -> np.ndarray:
+    """A wall ahead on the right, on the line y = 0.8 x − 1.2, as a cloud every 2 cm."""
+    x = np.arange(x0, x1, 0.02)
+    return cloud(*[(xi, 0.8 * xi - 1.2, 0.5) for xi in x])
+
+
+def test_a_wall_across_the_straight_lane_but_outside_the_curve_stops_nobody_on_the_curve():
+    # The line crosses the straight lane (|y| ≤ 0.45) from x = 0.94 m, 0.34 m beyond the
+    # bumper; it passes the turning centre at 2.11 m, outside the curved lane's outer edge
+    # (1.5 + 0.45 + 0.10 swept by the outer corners).
+    m = monitor()
+    m.process_cloud(0.0, 0.0, wall(0.0, 2.0), None, None)
+    origin = (0.0, 0.0, 0.0)
+    straight = m.assess(origin, 0.35)
+    assert straight.stop_front and straight.nearest_front_m == pytest.approx(0.34, abs=0.02)
+    # The same robot about to drive the curve: the raised flag is released at once (the lane
+    # is clear at any distance), and a fresh monitor does not stop either.
+    curved = m.assess(origin, 0.35, curvature_1_m=1.0 / R_TURN)
+    assert not curved.stop_front and curved.nearest_front_m == math.inf
+    fresh = monitor()
+    fresh.assess(origin, 0.35, curvature_1_m=1.0 / R_TURN)
+    report = fresh.process_cloud(0.0, 0.0, wall(0.0, 2.0), None, None)
+    assert not report.stop_front  # process_cloud re-uses the curvature assess was given
+    # Turning the other way, towards the wall, it stops.
+    other = monitor()
+    other.process_cloud(0.0, 0.0, wall(0.0, 2.0), None, None)
+    assert other.assess(origin, 0.35, curvature_1_m=-1.0 / R_TURN).stop_front
+
+
+@pytest.mark.parametrize("phi", [0.85, 1.2])
+def test_a_box_on_the_curve_stops_the_robot_by_its_arc_length_though_off_the_straight_lane(phi):
+    box = (R_TURN * math.sin(phi), R_TURN * (1.0 - math.cos(phi)), 0.5)
+    assert abs(box[1]) > 0.5 * WIDTH + 0.15  # beside the straight lane
+    m = monitor()
+    m.process_cloud(0.0, 0.0, cloud(box), None, None)
+    origin = (0.0, 0.0, 0.0)
+    assert m.assess(origin, 0.7).nearest_front_m == math.inf
+    state = m.assess(origin, 0.7, curvature_1_m=1.0 / R_TURN)
+    arc_m = R_TURN * phi - HALF
+    assert state.nearest_front_m == pytest.approx(arc_m, abs=1e-5)
+    assert state.stop_front == (arc_m < state.front_limit_m)
+    # Reversing along the same circle, the mirror image of the box is as far behind.
+    m.process_cloud(0.0, 0.0, cloud((-box[0], box[1], 0.5)), None, None)
+    back = m.assess(origin, -0.7, curvature_1_m=1.0 / R_TURN)
+    assert (
+        back.nearest_rear_m == pytest.approx(arc_m, abs=1e-5) and back.nearest_front_m == math.inf
+    )
+
+
+def test_curved_lanes_are_the_straight_ones_at_zero_curvature_and_sane_at_any():
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(-2.0, 2.0, size=(400, 2)).astype(np.float32)
+    side = np.where(rng.uniform(size=400) < 0.3, 1.2, 0.15)
+    for margin in (0.15, side):
+        exact = lane_distances(pts, LENGTH, WIDTH, margin)
+        for k in (0.0, 1e-12, -1e-10, math.nan):
+            assert lane_distances(pts, LENGTH, WIDTH, margin, k) == exact
+        for k in (0.05, -0.3, 1.0, -2.2, 50.0, -math.inf):
+            front, rear = lane_distances(pts, LENGTH, WIDTH, margin, k)
+            assert 0.0 <= front < math.inf and 0.0 <= rear < math.inf
+    # Curvature is bounded to keep the turning centre at the lane's edge: a point just short
+    # of the centre of the tightest turn is beside the robot, at distance 0; one on the far
+    # side of that circle is half a circle away, in the rear part.
+    reach = 0.5 * WIDTH + 0.15
+    near = np.array([[0.0, reach - 0.01]])
+    assert lane_distances(near, LENGTH, WIDTH, 0.15, 1e6) == (0.0, math.inf)
+    far = lane_distances(np.array([[-1e-3, 2.0 * reach]]), LENGTH, WIDTH, 0.15, 1e6)
+    assert far[0] == math.inf and far[1] == pytest.approx(math.pi * reach - HALF, abs=1e-2)
 
 
 # --- teammates ------------------------------------------------------------------------------
