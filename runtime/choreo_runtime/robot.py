@@ -113,8 +113,34 @@ class Mode:
 OPERATOR_COMMANDS = ("stop", "pause", "resume", "reset")
 
 LANE_HORIZON_S = 3.0
-"""How far ahead in plan time the stop lanes look along the planned path (`_path_curvature`)."""
-LANE_SAMPLES = 16
+"""How far ahead in plan time the stop lanes look along the planned path (`lane_curvatures`)."""
+LANE_STEP_S = 0.05
+"""Plan-time step of the table of lane curvatures."""
+
+
+def lane_curvatures(plan: Plan, role: str, reach_m: float) -> NDArray[Any]:
+    """The stop lanes' curvature (1/m) for `role` at plan times 0, `LANE_STEP_S`, ... to the
+    plan's end: that of the circle tangent to the slot's heading there through where the slot
+    will be once it has driven `reach_m` (the bumper plus the release distance), or
+    `LANE_HORIZON_S` later — κ = 2 y / (x² + y²) of that point in the slot's frame. Through
+    that point, not the slot's curvature now (ω / v): at the end of a corner the path
+    straightens within the reach and at its start it tightens. 0 (straight lanes) where the
+    slot turns on the spot or stands (|v| < 1 mm/s): the robot then does not advance along
+    any arc. One vectorised evaluation of the plan for the whole table."""
+    n = math.floor(plan.duration / LANE_STEP_S) + 1
+    ahead = round(LANE_HORIZON_S / LANE_STEP_S)
+    states = plan.slot_states(role, np.arange(n + ahead) * LANE_STEP_S)
+    x, y, theta, v = states[:, 0], states[:, 1], states[:, 2], states[:, 3]
+    run = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+    now = np.arange(n)
+    end = np.minimum(np.searchsorted(run, run[:n] + reach_m), now + ahead)
+    dx, dy = x[end] - x[:n], y[end] - y[:n]
+    c, s = np.cos(theta[:n]), np.sin(theta[:n])
+    along, side = c * dx + s * dy, c * dy - s * dx
+    d2 = along * along + side * side
+    ok = (d2 > 1e-6) & (np.abs(v[:n]) >= 1e-3)
+    kappa: NDArray[Any] = np.where(ok, 2.0 * side / np.where(ok, d2, 1.0), 0.0)
+    return kappa
 
 
 @dataclass(frozen=True)
@@ -328,6 +354,8 @@ class RobotRuntime:
             + cfg.release_margin_m
         )
         """How far ahead the stop lanes matter: the bumper plus the release distance."""
+        self._lane_kappas: Optional[NDArray[Any]] = None
+        """`lane_curvatures` every `LANE_STEP_S` of plan time, made on first use."""
         self.watchdog = Watchdog(cfg.lidar_timeout_s, cfg.max_pose_failures, cfg.pose_timeout_s)
         self.announcer = Announcer(cfg.beep_period_s)
         self.lag = LagPredictor(self.config.actuator_lag_s)
@@ -699,25 +727,15 @@ class RobotRuntime:
         return StepOutput(t, command, sync_message, state, tuple(events), record)
 
     def _path_curvature(self, plan_time: Optional[float]) -> float:
-        """Curvature (1/m) of the path the robot is about to drive, for the stop lanes: that
-        of the circle tangent to its slot's heading at plan time (frozen in a formation hold:
-        the path it will go on along) through where the slot will be once it has driven the
-        lanes' reach (the bumper plus the release distance), or `LANE_HORIZON_S` later.
-        Through that point, not the slot's curvature now: at the end of a corner the path
-        straightens and at its start it tightens, within the reach. 0 — straight lanes —
-        unless running, and while the slot turns on the spot or stands (|v| < 1 mm/s): the
-        robot then does not advance along any arc."""
+        """Curvature (1/m) of the path the robot is about to drive, for the stop lanes (see
+        `lane_curvatures`), at plan time (frozen in a formation hold: the path it will go on
+        along); 0 — straight lanes — unless running."""
         if self.mode != Mode.RUNNING or plan_time is None:
             return 0.0
-        ts = plan_time + np.linspace(0.0, LANE_HORIZON_S, LANE_SAMPLES)
-        states = self.plan.slot_states(self.role, ts)
-        if abs(states[0, 3]) < 1e-3:
-            return 0.0
-        steps = np.hypot(np.diff(states[:, 0]), np.diff(states[:, 1]))
-        k = min(int(np.searchsorted(np.cumsum(steps), self._lane_reach_m)) + 1, len(ts) - 1)
-        dx, dy, _ = relative(tuple(states[0, :3]), tuple(states[k, :3]))
-        d2 = dx * dx + dy * dy
-        return 2.0 * dy / d2 if d2 > 1e-6 else 0.0
+        if self._lane_kappas is None:
+            self._lane_kappas = lane_curvatures(self.plan, self.role, self._lane_reach_m)
+        k = round(plan_time / LANE_STEP_S)
+        return float(self._lane_kappas[min(max(k, 0), len(self._lane_kappas) - 1)])
 
     # --- the formation hold ---------------------------------------------------------------
 

@@ -16,9 +16,11 @@ from tests.runtime.fakes import (
     Box,
     World,
     corner_plan,
+    make_plan,
     slot_error,
     straight_plan,
 )
+from tests.runtime.plan_fixtures import arc, trapezoid_speed
 
 EMPTY = np.empty((0, 3), dtype=np.float32)
 
@@ -206,6 +208,67 @@ def test_a_box_on_the_path_stops_the_robot_04_m_away_despite_lidar_lag_then_it_c
     assert robot.body.x > 8.0  # it went on past where the box was
     assert any(e.kind == "clear" for o in robot.outputs for e in o.events)
     del runtime
+
+
+ARC_R = 2.0  # the arc plan turns left about (0, 2)
+
+
+def arc_wall_run(box: Box, straight_lanes: bool = False, monkeypatch=None, radius_m=ARC_R):
+    """R1 (sim2d) on a 3 m left arc at 0.7 m/s (starting 0.5 m along it), with `box`."""
+    plan = make_plan(
+        arc(radius_m, 8.0), trapezoid_speed(3.0, 0.7, 1.0, 1.0), 9.0, {"R1": (0.5, 0.0)}
+    )
+    if straight_lanes:
+        monkeypatch.setattr(RobotRuntime, "_path_curvature", lambda self, plan_time: 0.0)
+    world = World(lidar_latency_s=0.3)
+    runtime = RobotRuntime(plan, "R1")
+    robot = world.add(runtime, plan.robots["R1"].start_pose)
+    world.boxes.append(box)
+    world.run_until_started()
+    world.run_until(runtime.sync.start_s + 9.0)
+    return plan, robot
+
+
+# A straight wall on the outside of the curve, tangent to the circle of radius 2.6 m about the
+# turning centre at 0.9 rad: 0.07 m outside the curved lane (2 + 0.45 + 0.077 swept by the
+# outer corners); the straight lane's right edge reaches it 0.5 m beyond the bumper.
+WALL_AT = 0.9
+WALL = Box((2.65 * math.sin(WALL_AT), ARC_R - 2.65 * math.cos(WALL_AT), WALL_AT), 3.0, 0.1)
+
+
+def test_a_robot_on_a_planned_curve_passes_a_wall_its_straight_lane_would_stop_it_for():
+    plan, robot = arc_wall_run(WALL)
+    assert not any(o.record.blocked for o in robot.outputs)
+    assert not any(e.kind == "say" for o in robot.outputs for e in o.events)
+    end = plan.slot_pose("R1", plan.duration)
+    assert math.dist(robot.body.pose[:2], end[:2]) < 0.05
+
+
+def test_with_straight_lanes_the_same_robot_stops_for_that_wall(monkeypatch):
+    _, robot = arc_wall_run(WALL, straight_lanes=True, monkeypatch=monkeypatch)
+    assert any(o.record.blocked for o in robot.outputs)
+
+
+def test_a_box_on_the_planned_curve_stops_the_robot_before_its_straight_lane_sees_it(
+    monkeypatch,
+):
+    # A turn of radius 1.2 m, the box on it 1.9 m ahead of the start slot: the robot stops
+    # (0.93 m at 0.7 m/s) with the box still 1 m to its left, beside its straight lane.
+    r, phi = 1.2, 2.0
+    box = Box((r * math.sin(phi), r * (1 - math.cos(phi)), phi), 0.3, 0.3)
+    _, robot = arc_wall_run(box, radius_m=r)
+    blocked = [o.record for o in robot.outputs if o.record.blocked]
+    assert blocked and blocked[0].safety.stop_front
+    assert any(e.kind == "say" and e.text == STOP_SENTENCE for o in robot.outputs for e in o.events)
+    # With straight lanes it stops only once it turned towards the box, nearer to it.
+    _, late = arc_wall_run(box, True, monkeypatch, radius_m=r)
+    first = next(o.record for o in late.outputs if o.record.blocked)
+    assert first.t_s > blocked[0].t_s + 0.4  # 7.4 s and 8.0 s
+
+    def gap(pose):
+        return math.dist(pose[:2], box.pose[:2])
+
+    assert gap(blocked[0].pose) > gap(first.pose) + 0.2  # 1.56 m and 1.22 m
 
 
 def test_without_the_speed_dependent_stop_distance_the_same_robot_gets_too_close():
