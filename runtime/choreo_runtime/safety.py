@@ -355,20 +355,22 @@ def lane_distances(
     k = min(max(curvature_1_m, -k_max), k_max)
     half = 0.5 * length_m
     if not abs(k) >= 1e-9:  # NaN too: straight
-        along, offset = x, y
+        in_lane = np.abs(y) <= half_w
+        xl = x[in_lane]
     else:
-        # Polar coordinates about the turning centre, written in κ so that nothing blows up
-        # as κ → 0: q / |κ| and κx / |κ| are the point's place seen from the centre.
-        x = x.astype(np.float64)
-        y = y.astype(np.float64)
+        # Polar coordinates about the turning centre (0, 1/κ), written in κ so that nothing
+        # blows up as κ → 0 and float32 suffices: `inward` is the distance from the arc
+        # towards the centre, the arc length is only computed for the points in the lane.
+        ak = abs(k)
         q = 1.0 - k * y
-        along = np.arctan2(abs(k) * x, q) / abs(k)
-        offset = (2.0 * y - k * (x * x + y * y)) / (1.0 + np.hypot(k * x, q))
-        b, ak = 0.5 * width_m, abs(k)
+        kx = k * x
+        inward = (2.0 * y - k * (x * x + y * y)) / (1.0 + np.sqrt(kx * kx + q * q))
+        if k < 0.0:
+            inward = -inward
+        b = 0.5 * width_m
         sweep = half * half * ak / (math.hypot(1.0 + b * ak, half * ak) + 1.0 + b * ak)
-        half_w = half_w + np.where(k * offset < 0.0, sweep, 0.0)  # the outer side
-    in_lane = np.abs(offset) <= half_w
-    xl = along[in_lane]
+        in_lane = (inward <= half_w) & (inward >= -(half_w + sweep))  # the outer corners
+        xl = np.arctan2(ak * x[in_lane], q[in_lane]) / ak
     front = xl[xl >= 0.0]
     rear = xl[xl < 0.0]
     front_m = max(float(front.min()) - half, 0.0) if len(front) else math.inf
