@@ -215,19 +215,13 @@ def test_a_spectator_standing_beside_the_path_is_passed_without_a_stop(plan_7_1)
     assert m["stops"] == [] and m["collisions"] == []
 
 
-def test_on_a_curve_beside_a_wall_the_lanes_follow_the_curve_and_nobody_stops(
-    tmp_path, monkeypatch
-):
-    # Listing 6.3 with a 2.0 m row gap (the speed benchmark's plan) in the benchmark's hall,
-    # started 0.3 m farther from the wall x = 0 so that the plan verifies there: R1's closing
-    # circle passes the wall at 0.2 m, heading towards it for a while before it curves away.
-    # A straight front lane reaches the wall there; the lane along the planned curve does not.
+def test_on_a_curve_beside_a_wall_the_lanes_follow_the_curve_and_nobody_stops(monkeypatch):
+    # The speed benchmark: Listing 6.3 with a 2.0 m row gap in its hall, where the plan
+    # verifies. R1's closing circle passes the wall x = 0 at 0.2 m, heading towards it for a
+    # while before it curves away: a straight front lane reaches the wall there, the lane along
+    # the planned curve does not.
     plan = plan_of((EXAMPLES / "thesis-6.3.choreo").read_text().replace(" 1.2 ", " 2.0 "))
-    hall = (WORLDS / "sim-thesis-6.3-wide.toml").read_text()
-    assert "x_m = 5.0" in hall
-    path = tmp_path / "hall.toml"
-    path.write_text(hall.replace("x_m = 5.0", "x_m = 5.3"))
-    world = load_world(path)
+    world = load_world(WORLDS / "sim-thesis-6.3-wide.toml")
     result = simulate(plan, world, seed=1)
     m = result.metrics
     assert m["stops"] == [] and m["holds"] == [] and m["collisions"] == []
