@@ -369,18 +369,26 @@ def occupied_cells(
     that hold points, the index into them of each point's cell). No sort: a dense grid (80 ×
     80 cells for the 4 × 4 m crop at 5 cm) is marked and read back."""
     n = max(math.ceil(2.0 * half_size_m / cell_m), 1)
-    ij = np.floor((np.asarray(points_xy, dtype=np.float64) + half_size_m) / cell_m)
+    # In float64 (a float32 cloud would otherwise stay float32), in place: a few numpy calls
+    # on a few hundred points, where each call costs more than its arithmetic.
+    ij = np.add(points_xy, half_size_m, dtype=np.float64)
+    ij /= cell_m
+    np.floor(ij, out=ij)
     np.clip(ij, 0, n - 1, out=ij)
-    flat = ij[:, 0].astype(np.int64) * n + ij[:, 1].astype(np.int64)
+    # Whole numbers below 2**53: the product with (n, 1) is exact.
+    flat = (ij @ np.array((float(n), 1.0))).astype(np.int64)
     marked = np.zeros(n * n, dtype=bool)
     marked[flat] = True
     cells = np.flatnonzero(marked)
-    lookup = np.zeros(n * n, dtype=np.int64)
+    lookup = np.empty(n * n, dtype=np.int64)  # read only where a point is
     lookup[cells] = np.arange(len(cells))
-    centres = np.empty((len(cells), 2))
-    centres[:, 0] = (cells // n + 0.5) * cell_m - half_size_m
-    centres[:, 1] = (cells % n + 0.5) * cell_m - half_size_m
     index: NDArray[Any] = lookup[flat]
+    # A cell's centre from any of its points' whole-number coordinates (all the same).
+    lookup[flat] = np.arange(len(flat))
+    centres = ij[lookup[cells]]
+    centres += 0.5
+    centres *= cell_m
+    centres -= half_size_m
     return centres, index
 
 
@@ -443,17 +451,28 @@ def walked_in(
     width = 2.0 * math.pi / BEARING_BINS
 
     def sectors(xy: NDArray[Any]) -> Tuple[NDArray[Any], NDArray[Any]]:
-        x = xy[:, 0].astype(np.float64)
-        y = xy[:, 1].astype(np.float64)
-        k = np.floor((np.arctan2(y, x) + math.pi) / width).astype(np.int64) % BEARING_BINS
+        xy = xy.astype(np.float64, copy=False)
+        x = xy[:, 0]
+        y = xy[:, 1]
+        a = np.arctan2(y, x)
+        a += math.pi
+        a /= width
+        np.floor(a, out=a)
+        k = a.astype(np.int64)
+        k %= BEARING_BINS
         return k, np.hypot(x, y)
 
     nearest = np.full(BEARING_BINS, np.inf)
     if len(earlier_xy):
         k, r = sectors(earlier_xy)
         np.minimum.at(nearest, k, r)
-        reach = range(-SECTOR_REACH, SECTOR_REACH + 1)
-        nearest = np.min([np.roll(nearest, j) for j in reach], axis=0)
+        # The smallest over each sector's window, circularly: slices of a padded copy (a
+        # tenth of the time of stacking np.roll's copies).
+        pad = SECTOR_REACH
+        ring = np.concatenate((nearest[-pad:], nearest, nearest[:pad]))
+        nearest = ring[: BEARING_BINS].copy()
+        for j in range(1, 2 * pad + 1):
+            np.minimum(nearest, ring[j : j + BEARING_BINS], out=nearest)
     k, r = sectors(points_xy)
     walked &= nearest[k] > r + tolerance_m
     if walked.any():
