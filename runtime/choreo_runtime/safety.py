@@ -470,7 +470,7 @@ def walked_in(
         # tenth of the time of stacking np.roll's copies).
         pad = SECTOR_REACH
         ring = np.concatenate((nearest[-pad:], nearest, nearest[:pad]))
-        nearest = ring[: BEARING_BINS].copy()
+        nearest = ring[:BEARING_BINS].copy()
         for j in range(1, 2 * pad + 1):
             np.minimum(nearest, ring[j : j + BEARING_BINS], out=nearest)
     k, r = sectors(points_xy)
