@@ -293,9 +293,7 @@ def inside_teammates(
         return [], None
     reach = crop_half_size_m * math.sqrt(2.0)
     index: List[int] = []
-    rows: List[Tuple[float, float]] = []
-    offsets: List[float] = []
-    limits: List[float] = []
+    rows: List[Tuple[float, float, float, float]] = []
     for k, mate in enumerate(teammates):
         tx, ty, tth = relative(pose_at_stamp, mate.pose)
         half_l = 0.5 * mate.length_m + margin_m + mate.grow_m
@@ -304,18 +302,16 @@ def inside_teammates(
             continue  # entirely outside the crop square
         c, s = math.cos(tth), math.sin(tth)
         index.append(k)
-        rows += [(c, s), (-s, c)]
-        offsets += [-(c * tx + s * ty), s * tx - c * ty]
-        limits += [half_l, half_w]
+        # per row: the frame's row, the offset, the half size
+        rows += [(c, s, -(c * tx + s * ty), half_l), (-s, c, s * tx - c * ty, half_w)]
     if not rows:
         return [], None
-    dtype = points_xy.dtype
-    frame = np.array(rows, dtype=dtype)
-    uv = frame @ points_xy.T  # (2K, M)
-    uv += np.array(offsets, dtype=dtype)[:, None]
+    table = np.array(rows, dtype=points_xy.dtype)
+    uv = table[:, :2] @ points_xy.T  # (2K, M)
+    uv += table[:, 2:3]
     np.abs(uv, out=uv)
     # a − b ≤ 0 exactly when a ≤ b in IEEE arithmetic, so this is the plain box test.
-    uv -= np.array(limits, dtype=dtype)[:, None]
+    uv -= table[:, 3:4]
     inside: NDArray[Any] = np.maximum(uv[0::2], uv[1::2]) <= 0.0
     return index, inside
 
@@ -359,7 +355,10 @@ def lane_distances(
 
 
 _CELL_KEY = 1 << 32
-_NEAR_CELLS = tuple(dx * _CELL_KEY + dy for dx in range(-2, 3) for dy in range(-2, 3))
+_NEAR_CELLS = np.array(
+    [dx * _CELL_KEY + dy for dx in range(-2, 3) for dy in range(-2, 3)], dtype=np.int64
+)
+_NEAR_CELLS.flags.writeable = False
 
 
 def occupied_cells(
@@ -412,8 +411,9 @@ def unseen_points(
     if len(points_xy) == 0:
         return np.zeros(0, dtype=bool)
     cell = 0.5 * tolerance_m
-    earlier = np.unique(grid_cells(earlier_xy, cell))
-    near = (grid_cells(points_xy, cell)[:, None] + np.array(_NEAR_CELLS, dtype=np.int64)).ravel()
+    # Sorted, repeats kept: the leftmost match of a key is a match all the same.
+    earlier = np.sort(grid_cells(earlier_xy, cell))
+    near = (grid_cells(points_xy, cell)[:, None] + _NEAR_CELLS).ravel()
     at = np.searchsorted(earlier, near)
     at[at == len(earlier)] = 0
     hit = (earlier[at] == near).reshape(len(points_xy), len(_NEAR_CELLS))
@@ -445,8 +445,9 @@ def walked_in(
     moving robot only now sees — the earlier rays ended on them, or before them — while a
     person who walked in stands where the earlier rays passed through."""
     inner = crop_half_size_m - 2.2 * tolerance_m
-    walked: NDArray[Any] = np.abs(points_xy).max(axis=1) <= inner
-    if not walked.any():
+    size = np.abs(points_xy)
+    walked: NDArray[Any] = np.maximum(size[:, 0], size[:, 1]) <= inner
+    if not np.count_nonzero(walked):
         return walked
     width = 2.0 * math.pi / BEARING_BINS
 
@@ -475,7 +476,7 @@ def walked_in(
             np.minimum(nearest, ring[j : j + BEARING_BINS], out=nearest)
     k, r = sectors(points_xy)
     walked &= nearest[k] > r + tolerance_m
-    if walked.any():
+    if np.count_nonzero(walked):
         walked[walked] = unseen_points(points_xy[walked], earlier_xy, tolerance_m)
     return walked
 
