@@ -487,6 +487,8 @@ class Plan:
 
 
 def _time(t: Any) -> float:
+    if type(t) is float and math.isfinite(t):  # the usual case, without the ABC checks
+        return t
     if isinstance(t, (bool, np.bool_)) or not isinstance(t, numbers.Real):
         raise PlanError("plan time must be a number of seconds, got {!r}".format(t))
     value = float(t)

@@ -176,7 +176,7 @@ class ObstacleCloud:
         often as it occurs in the cloud."""
         if self.counts is None:
             return points_xy
-        out: NDArray[Any] = np.repeat(points_xy, self.counts, axis=0)
+        out: NDArray[Any] = points_xy.repeat(self.counts, axis=0)
         return out
 
 
@@ -329,7 +329,7 @@ def mask_teammates(
     if inside is None:
         return points_xy
     # compress: a third of the time of boolean indexing on rows of a small (M, 2) array.
-    kept: NDArray[Any] = np.compress(~inside.any(axis=0), points_xy, axis=0)
+    kept: NDArray[Any] = points_xy.compress(~inside.any(axis=0), axis=0)
     return kept
 
 
@@ -611,22 +611,29 @@ class SafetyMonitor:
             if inside is not None:
                 anyone = inside.any(axis=0)
                 is_other = ~anyone
-                others = np.compress(is_other, cropped, axis=0)
+                others = cropped.compress(is_other, axis=0)
                 n_others = len(others)
                 ignored_rows = [r for r, k in enumerate(index) if teammates[k].on_plan]
+                everyone_on_plan = len(ignored_rows) == len(index)
                 if ignored_rows:
-                    ignored = inside[ignored_rows].any(axis=0)
+                    ignored = anyone if everyone_on_plan else inside[ignored_rows].any(axis=0)
                     if counts is None:
                         n_masked = int(np.count_nonzero(ignored))
                     else:
                         n_masked = int(np.add.reduce(counts.compress(ignored)))
-                    anyone &= ~ignored
-                # Off-plan teammates stay obstacles, after the others (never "walking").
-                points = np.concatenate([others, np.compress(anyone, cropped, axis=0)])
-                if counts is not None:
-                    point_counts = np.concatenate(
-                        [counts.compress(is_other), counts.compress(anyone)]
-                    )
+                if everyone_on_plan:  # every teammate in reach is ignored: the others stay
+                    points = others
+                    if counts is not None:
+                        point_counts = counts.compress(is_other)
+                else:
+                    if ignored_rows:
+                        anyone &= ~ignored
+                    # Off-plan teammates stay obstacles, after the others (never "walking").
+                    points = np.concatenate([others, cropped.compress(anyone, axis=0)])
+                    if counts is not None:
+                        point_counts = np.concatenate(
+                            [counts.compress(is_other), counts.compress(anyone)]
+                        )
         walking = None
         if cfg.person_speed_m_s > 0.0:
             # Every cropped point, teammates' too, tells where the rays ended.
