@@ -86,8 +86,15 @@ def transform_points(pose: Pose, points_xy: NDArray[Any]) -> NDArray[Any]:
     y = points_xy[:, 1]
     # Python floats would upcast float32 columns to float64; cast the coefficients instead.
     cc, ss = dtype.type(c), dtype.type(s)
-    out[:, 0] = cc * x - ss * y + dtype.type(px)
-    out[:, 1] = ss * x + cc * y + dtype.type(py)
+    # (c·x − s·y) + px and (s·x + c·y) + py, in place
+    column = cc * x
+    column -= ss * y
+    column += dtype.type(px)
+    out[:, 0] = column
+    column = ss * x
+    column += cc * y
+    column += dtype.type(py)
+    out[:, 1] = column
     return out
 
 

@@ -373,7 +373,8 @@ def occupied_cells(
     ij = np.add(points_xy, half_size_m, dtype=np.float64)
     ij /= cell_m
     np.floor(ij, out=ij)
-    np.clip(ij, 0, n - 1, out=ij)
+    np.maximum(ij, 0.0, out=ij)  # np.clip, without its Python wrapper
+    np.minimum(ij, n - 1, out=ij)
     # Whole numbers below 2**53: the product with (n, 1) is exact.
     flat = (ij @ np.array((float(n), 1.0))).astype(np.int64)
     marked = np.zeros(n * n, dtype=bool)
