@@ -450,24 +450,21 @@ def walked_in(
     walked: NDArray[Any] = np.maximum(size[:, 0], size[:, 1]) <= inner
     if not np.count_nonzero(walked):
         return walked
-    width = 2.0 * math.pi / BEARING_BINS
-
-    def sectors(xy: NDArray[Any]) -> Tuple[NDArray[Any], NDArray[Any]]:
-        xy = xy.astype(np.float64, copy=False)
-        x = xy[:, 0]
-        y = xy[:, 1]
-        a = np.arctan2(y, x)
-        a += math.pi
-        a /= width
-        np.floor(a, out=a)
-        k = a.astype(np.int64)
-        k %= BEARING_BINS
-        return k, np.hypot(x, y)
-
+    # Bearing sector and range of the earlier points and then of these, in one go.
+    xy = np.concatenate((earlier_xy, points_xy)).astype(np.float64, copy=False)
+    x = xy[:, 0]
+    y = xy[:, 1]
+    a = np.arctan2(y, x)
+    a += math.pi
+    a /= 2.0 * math.pi / BEARING_BINS
+    np.floor(a, out=a)
+    sector = a.astype(np.int64)
+    sector %= BEARING_BINS
+    distance = np.hypot(x, y)
+    n_earlier = len(earlier_xy)
     nearest = np.full(BEARING_BINS, np.inf)
-    if len(earlier_xy):
-        k, r = sectors(earlier_xy)
-        np.minimum.at(nearest, k, r)
+    if n_earlier:
+        np.minimum.at(nearest, sector[:n_earlier], distance[:n_earlier])
         # The smallest over each sector's window, circularly: slices of a padded copy (a
         # tenth of the time of stacking np.roll's copies).
         pad = SECTOR_REACH
@@ -475,7 +472,8 @@ def walked_in(
         nearest = ring[:BEARING_BINS].copy()
         for j in range(1, 2 * pad + 1):
             np.minimum(nearest, ring[j : j + BEARING_BINS], out=nearest)
-    k, r = sectors(points_xy)
+    k = sector[n_earlier:]
+    r = distance[n_earlier:]
     walked &= nearest[k] > r + tolerance_m
     if np.count_nonzero(walked):
         walked[walked] = unseen_points(points_xy[walked], earlier_xy, tolerance_m)
