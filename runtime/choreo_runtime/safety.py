@@ -413,10 +413,13 @@ def unseen_points(
         return np.zeros(0, dtype=bool)
     cell = 0.5 * tolerance_m
     # Sorted, repeats kept: the leftmost match of a key is a match all the same.
-    earlier = np.sort(grid_cells(earlier_xy, cell))
-    near = (grid_cells(points_xy, cell)[:, None] + _NEAR_CELLS).ravel()
+    keys = grid_cells(np.concatenate((earlier_xy, points_xy)), cell)  # both in one go
+    n_earlier = len(earlier_xy)
+    earlier = np.sort(keys[:n_earlier])
+    near = (keys[n_earlier:, None] + _NEAR_CELLS).ravel()
     at = np.searchsorted(earlier, near)
-    at[at == len(earlier)] = 0
+    # A key beyond the largest: the largest, which is not it either.
+    np.minimum(at, n_earlier - 1, out=at)
     hit = (earlier[at] == near).reshape(len(points_xy), len(_NEAR_CELLS))
     unseen: NDArray[Any] = ~hit.any(axis=1)
     return unseen
