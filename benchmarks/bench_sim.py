@@ -1,6 +1,7 @@
 """Simulator benchmark: speed against real time, LIDAR throughput, and IR-SIM side by side.
 
-    .venv/bin/python benchmarks/bench_sim.py [--irsim-python PATH] [--repeats N]
+    .venv/bin/python benchmarks/bench_sim.py [--irsim-python PATH] [--repeats N] [--until S]
+        [--speed-only]
 
 Prints, on the machine printed first:
 
@@ -139,17 +140,17 @@ def bench_formation() -> None:
             )
 
 
-def timed_run(plan, world, repeats: int):
-    """(best speedup, the last simulation) over `repeats` runs."""
+def timed_run(plan, world, repeats: int, until_s: float | None = None):
+    """(best speedup, the last simulation) over `repeats` runs (to `until_s` if given)."""
     best, sim = 0.0, None
     for _ in range(repeats):
         sim = Simulation(plan, world, seed=1)
-        sim.run()
+        sim.run(until_s=until_s)
         best = max(best, sim.t_s / sim.wall_time_s)
     return best, sim
 
 
-def breakdown(plan, world) -> dict[str, float]:
+def breakdown(plan, world, until_s: float | None = None) -> dict[str, float]:
     """µs per control step spent in each part, from one instrumented run (the wrapping adds
     a little overhead of its own; the shares are what counts)."""
     import choreolang.sim.contacts as contacts
@@ -181,7 +182,7 @@ def breakdown(plan, world) -> dict[str, float]:
     wrap(engine.Simulation, "step", "whole step")
     try:
         sim = Simulation(plan, world, seed=1)
-        sim.run()
+        sim.run(until_s=until_s)
     finally:
         for owner, name, original in reversed(patched):
             setattr(owner, name, original)
@@ -189,18 +190,21 @@ def breakdown(plan, world) -> dict[str, float]:
     return {label: seconds / steps * 1e6 for label, seconds in spent.items()}
 
 
-def bench_speed(repeats: int) -> tuple:
+def bench_speed(repeats: int, until_s: float | None = None) -> tuple:
     plan, how = listing_6_3_wide()
     world = load_world(HALL_6_3)
-    print(f"1. Listing 6.3, row gap 2.0 m ({how}), {len(plan.roles)} robots, 256 rays, 10 Hz:")
-    best, sim = timed_run(plan, world, repeats)
+    part = "" if until_s is None else f", the first {until_s:g} s"
+    print(
+        f"1. Listing 6.3, row gap 2.0 m ({how}), {len(plan.roles)} robots, 256 rays, 10 Hz{part}:"
+    )
+    best, sim = timed_run(plan, world, repeats, until_s)
     m_contacts = len(sim.contact_list)
     row(
         "simulated / wall time of the stepping loop",
         f"{best:.0f}×",
         f"(best of {repeats}; target ≥ 200×) {sim.t_s:.1f} s simulated, {m_contacts} contacts",
     )
-    parts = breakdown(plan, world)
+    parts = breakdown(plan, world, until_s)
     whole = parts.pop("whole step")
     runtime = parts.pop("runtime")
     row("one control step, all robots", f"{whole:.0f} µs", "(instrumented run)")
@@ -387,10 +391,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--irsim-python", default="/tmp/irsim-venv/bin/python")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--until",
+        type=float,
+        default=None,
+        metavar="S",
+        help="run 1 (and the IR-SIM replay) only to simulated time S (the robots driving)",
+    )
+    parser.add_argument("--speed-only", action="store_true", help="run 1 alone")
     args = parser.parse_args()
     print(f"machine: {machine()}")
+    if args.speed_only:
+        bench_speed(args.repeats, args.until)
+        return
     bench_formation()
-    plan, world, sim, ours = bench_speed(args.repeats)
+    plan, world, sim, ours = bench_speed(args.repeats, args.until)
     bench_fleet()
     bench_rays()
     bench_irsim(args.irsim_python, plan, world, sim, ours)

@@ -14,7 +14,7 @@ from choreo_runtime.robot import Mode
 from choreo_runtime.safety import STOP_SENTENCE
 
 from choreolang.cli import main
-from choreolang.sim import ActuatorConfig, SimConfig, SimulationError, simulate
+from choreolang.sim import ActuatorConfig, SimConfig, Simulation, SimulationError, simulate
 from choreolang.sim.metrics import METRIC_KEYS
 from choreolang.world import load_world
 from tests.sim_plans import compiled
@@ -83,6 +83,17 @@ def test_the_same_seed_gives_the_same_run(plan_7_1, room):
             m.pop(key)
     assert a == b
     assert a["formation"] != c["formation"]
+
+
+def test_a_run_stopped_at_until_s_and_run_on_is_the_uninterrupted_run(plan_7_1, room):
+    whole = Simulation(plan_7_1, room, seed=3)
+    whole.run()
+    parted = Simulation(plan_7_1, room, seed=3)
+    parted.run(until_s=12.0)
+    assert parted.t_s == 12.0 and parted.done_reason is None
+    parted.run()
+    assert parted.step_index == whole.step_index and parted.done_reason == whole.done_reason
+    assert np.array_equal(np.array(parted.trace.poses), np.array(whole.trace.poses))
 
 
 # --- safety: a box, a spectator, a LIDAR dropout ----------------------------------------------

@@ -493,15 +493,18 @@ class Simulation:
         self,
         progress: ProgressCallback | None = None,
         on_step: StepCallback | None = None,
+        until_s: float | None = None,
     ) -> Trace:
         """Step until the plan is done and the robots have settled (or gave up); the trace.
+        `until_s`: stop earlier, at that simulated time (a benchmark of the first part of a
+        run).
 
         `wall_time_s` is the time of this loop alone.
         """
         clock = time.perf_counter
         began = clock()
         excluded = 0.0
-        while not self._finished():
+        while not self._finished() and (until_s is None or self.t_s < until_s):
             self.step()
             if on_step is not None or (progress is not None and self.step_index % 50 == 0):
                 pause = clock()
