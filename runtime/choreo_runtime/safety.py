@@ -178,7 +178,7 @@ class ObstacleCloud:
         often as it occurs in the cloud."""
         if self.counts is None:
             return points_xy
-        out: NDArray[Any] = np.repeat(points_xy, self.counts, axis=0)
+        out: NDArray[Any] = points_xy.repeat(self.counts, axis=0)
         return out
 
 
@@ -295,9 +295,7 @@ def inside_teammates(
         return [], None
     reach = crop_half_size_m * math.sqrt(2.0)
     index: List[int] = []
-    rows: List[Tuple[float, float]] = []
-    offsets: List[float] = []
-    limits: List[float] = []
+    rows: List[Tuple[float, float, float, float]] = []
     for k, mate in enumerate(teammates):
         tx, ty, tth = relative(pose_at_stamp, mate.pose)
         half_l = 0.5 * mate.length_m + margin_m + mate.grow_m
@@ -306,18 +304,16 @@ def inside_teammates(
             continue  # entirely outside the crop square
         c, s = math.cos(tth), math.sin(tth)
         index.append(k)
-        rows += [(c, s), (-s, c)]
-        offsets += [-(c * tx + s * ty), s * tx - c * ty]
-        limits += [half_l, half_w]
+        # per row: the frame's row, the offset, the half size
+        rows += [(c, s, -(c * tx + s * ty), half_l), (-s, c, s * tx - c * ty, half_w)]
     if not rows:
         return [], None
-    dtype = points_xy.dtype
-    frame = np.array(rows, dtype=dtype)
-    uv = frame @ points_xy.T  # (2K, M)
-    uv += np.array(offsets, dtype=dtype)[:, None]
+    table = np.array(rows, dtype=points_xy.dtype)
+    uv = table[:, :2] @ points_xy.T  # (2K, M)
+    uv += table[:, 2:3]
     np.abs(uv, out=uv)
     # a − b ≤ 0 exactly when a ≤ b in IEEE arithmetic, so this is the plain box test.
-    uv -= np.array(limits, dtype=dtype)[:, None]
+    uv -= table[:, 3:4]
     inside: NDArray[Any] = np.maximum(uv[0::2], uv[1::2]) <= 0.0
     return index, inside
 
@@ -335,7 +331,7 @@ def mask_teammates(
     if inside is None:
         return points_xy
     # compress: a third of the time of boolean indexing on rows of a small (M, 2) array.
-    kept: NDArray[Any] = np.compress(~inside.any(axis=0), points_xy, axis=0)
+    kept: NDArray[Any] = points_xy.compress(~inside.any(axis=0), axis=0)
     return kept
 
 
@@ -391,7 +387,10 @@ def lane_distances(
 
 
 _CELL_KEY = 1 << 32
-_NEAR_CELLS = tuple(dx * _CELL_KEY + dy for dx in range(-2, 3) for dy in range(-2, 3))
+_NEAR_CELLS = np.array(
+    [dx * _CELL_KEY + dy for dx in range(-2, 3) for dy in range(-2, 3)], dtype=np.int64
+)
+_NEAR_CELLS.flags.writeable = False
 
 
 def occupied_cells(
@@ -401,18 +400,27 @@ def occupied_cells(
     that hold points, the index into them of each point's cell). No sort: a dense grid (80 ×
     80 cells for the 4 × 4 m crop at 5 cm) is marked and read back."""
     n = max(math.ceil(2.0 * half_size_m / cell_m), 1)
-    ij = np.floor((np.asarray(points_xy, dtype=np.float64) + half_size_m) / cell_m)
-    np.clip(ij, 0, n - 1, out=ij)
-    flat = ij[:, 0].astype(np.int64) * n + ij[:, 1].astype(np.int64)
+    # In float64 (a float32 cloud would otherwise stay float32), in place: a few numpy calls
+    # on a few hundred points, where each call costs more than its arithmetic.
+    ij = np.add(points_xy, half_size_m, dtype=np.float64)
+    ij /= cell_m
+    np.floor(ij, out=ij)
+    np.maximum(ij, 0.0, out=ij)  # np.clip, without its Python wrapper
+    np.minimum(ij, n - 1, out=ij)
+    # Whole numbers below 2**53: the product with (n, 1) is exact.
+    flat = (ij @ np.array((float(n), 1.0))).astype(np.int64)
     marked = np.zeros(n * n, dtype=bool)
     marked[flat] = True
     cells = np.flatnonzero(marked)
-    lookup = np.zeros(n * n, dtype=np.int64)
+    lookup = np.empty(n * n, dtype=np.int64)  # read only where a point is
     lookup[cells] = np.arange(len(cells))
-    centres = np.empty((len(cells), 2))
-    centres[:, 0] = (cells // n + 0.5) * cell_m - half_size_m
-    centres[:, 1] = (cells % n + 0.5) * cell_m - half_size_m
     index: NDArray[Any] = lookup[flat]
+    # A cell's centre from any of its points' whole-number coordinates (all the same).
+    lookup[flat] = np.arange(len(flat))
+    centres = ij[lookup[cells]]
+    centres += 0.5
+    centres *= cell_m
+    centres -= half_size_m
     return centres, index
 
 
@@ -436,10 +444,14 @@ def unseen_points(
     if len(points_xy) == 0:
         return np.zeros(0, dtype=bool)
     cell = 0.5 * tolerance_m
-    earlier = np.unique(grid_cells(earlier_xy, cell))
-    near = (grid_cells(points_xy, cell)[:, None] + np.array(_NEAR_CELLS, dtype=np.int64)).ravel()
+    # Sorted, repeats kept: the leftmost match of a key is a match all the same.
+    keys = grid_cells(np.concatenate((earlier_xy, points_xy)), cell)  # both in one go
+    n_earlier = len(earlier_xy)
+    earlier = np.sort(keys[:n_earlier])
+    near = (keys[n_earlier:, None] + _NEAR_CELLS).ravel()
     at = np.searchsorted(earlier, near)
-    at[at == len(earlier)] = 0
+    # A key beyond the largest: the largest, which is not it either.
+    np.minimum(at, n_earlier - 1, out=at)
     hit = (earlier[at] == near).reshape(len(points_xy), len(_NEAR_CELLS))
     unseen: NDArray[Any] = ~hit.any(axis=1)
     return unseen
@@ -469,26 +481,36 @@ def walked_in(
     moving robot only now sees — the earlier rays ended on them, or before them — while a
     person who walked in stands where the earlier rays passed through."""
     inner = crop_half_size_m - 2.2 * tolerance_m
-    walked: NDArray[Any] = np.abs(points_xy).max(axis=1) <= inner
-    if not walked.any():
+    size = np.abs(points_xy)
+    walked: NDArray[Any] = np.maximum(size[:, 0], size[:, 1]) <= inner
+    if not np.count_nonzero(walked):
         return walked
-    width = 2.0 * math.pi / BEARING_BINS
-
-    def sectors(xy: NDArray[Any]) -> Tuple[NDArray[Any], NDArray[Any]]:
-        x = xy[:, 0].astype(np.float64)
-        y = xy[:, 1].astype(np.float64)
-        k = np.floor((np.arctan2(y, x) + math.pi) / width).astype(np.int64) % BEARING_BINS
-        return k, np.hypot(x, y)
-
+    # Bearing sector and range of the earlier points and then of these, in one go.
+    xy = np.concatenate((earlier_xy, points_xy)).astype(np.float64, copy=False)
+    x = xy[:, 0]
+    y = xy[:, 1]
+    a = np.arctan2(y, x)
+    a += math.pi
+    a /= 2.0 * math.pi / BEARING_BINS
+    np.floor(a, out=a)
+    sector = a.astype(np.int64)
+    sector %= BEARING_BINS
+    distance = np.hypot(x, y)
+    n_earlier = len(earlier_xy)
     nearest = np.full(BEARING_BINS, np.inf)
-    if len(earlier_xy):
-        k, r = sectors(earlier_xy)
-        np.minimum.at(nearest, k, r)
-        reach = range(-SECTOR_REACH, SECTOR_REACH + 1)
-        nearest = np.min([np.roll(nearest, j) for j in reach], axis=0)
-    k, r = sectors(points_xy)
+    if n_earlier:
+        np.minimum.at(nearest, sector[:n_earlier], distance[:n_earlier])
+        # The smallest over each sector's window, circularly: slices of a padded copy (a
+        # tenth of the time of stacking np.roll's copies).
+        pad = SECTOR_REACH
+        ring = np.concatenate((nearest[-pad:], nearest, nearest[:pad]))
+        nearest = ring[:BEARING_BINS].copy()
+        for j in range(1, 2 * pad + 1):
+            np.minimum(nearest, ring[j : j + BEARING_BINS], out=nearest)
+    k = sector[n_earlier:]
+    r = distance[n_earlier:]
     walked &= nearest[k] > r + tolerance_m
-    if walked.any():
+    if np.count_nonzero(walked):
         walked[walked] = unseen_points(points_xy[walked], earlier_xy, tolerance_m)
     return walked
 
@@ -626,22 +648,29 @@ class SafetyMonitor:
             if inside is not None:
                 anyone = inside.any(axis=0)
                 is_other = ~anyone
-                others = np.compress(is_other, cropped, axis=0)
+                others = cropped.compress(is_other, axis=0)
                 n_others = len(others)
                 ignored_rows = [r for r, k in enumerate(index) if teammates[k].on_plan]
+                everyone_on_plan = len(ignored_rows) == len(index)
                 if ignored_rows:
-                    ignored = inside[ignored_rows].any(axis=0)
+                    ignored = anyone if everyone_on_plan else inside[ignored_rows].any(axis=0)
                     if counts is None:
                         n_masked = int(np.count_nonzero(ignored))
                     else:
                         n_masked = int(np.add.reduce(counts.compress(ignored)))
-                    anyone &= ~ignored
-                # Off-plan teammates stay obstacles, after the others (never "walking").
-                points = np.concatenate([others, np.compress(anyone, cropped, axis=0)])
-                if counts is not None:
-                    point_counts = np.concatenate(
-                        [counts.compress(is_other), counts.compress(anyone)]
-                    )
+                if everyone_on_plan:  # every teammate in reach is ignored: the others stay
+                    points = others
+                    if counts is not None:
+                        point_counts = counts.compress(is_other)
+                else:
+                    if ignored_rows:
+                        anyone &= ~ignored
+                    # Off-plan teammates stay obstacles, after the others (never "walking").
+                    points = np.concatenate([others, cropped.compress(anyone, axis=0)])
+                    if counts is not None:
+                        point_counts = np.concatenate(
+                            [counts.compress(is_other), counts.compress(anyone)]
+                        )
         walking = None
         if cfg.person_speed_m_s > 0.0:
             # Every cropped point, teammates' too, tells where the rays ended.
