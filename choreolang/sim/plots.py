@@ -10,6 +10,7 @@ matplotlib).
 
 from __future__ import annotations
 
+import itertools
 import math
 import shutil
 from pathlib import Path
@@ -42,6 +43,63 @@ def _colours(n: int) -> list[Any]:
 
     cmap = matplotlib.colormaps["tab10" if n <= 10 else "turbo"]
     return [cmap(i % 10) if n <= 10 else cmap(i / max(n - 1, 1)) for i in range(n)]
+
+
+_DASHES = ("-", "--", "-.", ":")
+
+
+def _line_styles(n: int) -> list[dict[str, Any]]:
+    """Per robot: colour, line style and width, so that robots whose lines coincide all stay
+    visible — the first robot widest and solid underneath, each later one narrower and
+    dashed differently on top (a large fleet: thin solid lines, told apart by colour)."""
+    colours = _colours(n)
+    if n > len(_DASHES) * 3:
+        return [{"color": c, "ls": "-", "lw": 1.0} for c in colours]
+    return [
+        {"color": c, "ls": _DASHES[i % len(_DASHES)], "lw": 3.4 - 2.1 * i / max(n - 1, 1)}
+        for i, c in enumerate(colours)
+    ]
+
+
+STOP_MARKER: dict[str, Any] = {"marker": "D", "ms": 7, "mfc": "white", "mew": 2.0, "ls": ""}
+"""How an obstacle stop is marked, in the colour of the robot that stopped."""
+HOLD_COLOUR = "0.5"
+HOLD_ALPHA = 0.2
+
+
+def show_times(sim: Simulation, t_true: NDArray[Any]) -> NDArray[Any]:
+    """The show's clock at the trace's true times: the simulation clock counted from the
+    agreed start (`Simulation.world_time`), which keeps running while the formation holds;
+    −inf before any start is agreed."""
+    t = np.asarray(t_true, dtype=float)
+    if sim.formation_start_s is None:
+        return np.full(len(t), -np.inf)
+    out: NDArray[Any] = t - sim.formation_start_s
+    return out
+
+
+def _runs(column: NDArray[Any], times: NDArray[Any], end: float) -> list[tuple[int, float, float]]:
+    """(first index, begin, end) in `times` of each run of True in `column` (a run still
+    going at the end of the trace ends at `end`)."""
+    from choreolang.sim.metrics import _intervals
+
+    return [
+        (int(b), float(times[b]), float(times[e]) if e < len(times) else end)
+        for b, e in _intervals(column)
+    ]
+
+
+def hold_spans(sim: Simulation, data: dict[str, Any] | None = None) -> list[tuple[float, float]]:
+    """(begin, end) in show time of every stretch while any robot's plan clock stood still
+    in a formation hold (`data`: the trace's arrays, if at hand)."""
+    if data is None:
+        data = sim.trace.arrays()
+    show_t = show_times(sim, data["t_s"])
+    end = float(show_times(sim, np.array([sim.t_s]))[0])
+    held = data["held"]
+    if not held.size:
+        return []
+    return [(b, e) for _, b, e in _runs(held.any(axis=1), show_t, end)]
 
 
 def _footprint(x: float, y: float, theta: float, length: float, width: float) -> NDArray[Any]:
@@ -86,24 +144,22 @@ def _title(sim: Simulation) -> str:
     return f"{sim.world.name} · {sim.controller} controller · seed {sim.seed}"
 
 
-def plot_paths(sim: Simulation, path: Path) -> Path:
-    """The room from above: walls, obstacles, spectators' walks, every robot's path (solid)
-    over its slot's (dashed), footprints at start and end, contacts and stops marked."""
-    plt = _pyplot()
-    from choreolang.sim.metrics import plan_times_of, show_slots
-
-    data = sim.trace.arrays()
-    poses = data["poses"]
-    show_t = plan_times_of(sim, data["t_s"])
-    slots = np.where((show_t >= 0.0)[:, None, None], show_slots(sim, show_t), np.nan)
-    roles = sim.roles
-    colours = _colours(len(roles))
-    fig, ax = plt.subplots(figsize=(8, 8), dpi=110)
-    _draw_world(ax, sim)
+def _spectator_walks(ax: Any, sim: Simulation) -> None:
+    """Each spectator's scripted walk, with an arrow on every leg showing which way they go."""
     for spectator in sim.world.spectators:
         walk = np.array(spectator.path)
+        if spectator.loop and len(walk) > 2:
+            walk = np.vstack([walk, walk[:1]])
         ax.plot(walk[:, 0], walk[:, 1], color="tab:purple", lw=1.0, ls="-.", alpha=0.7)
         ax.plot(*walk[0], marker="o", color="tab:purple", ms=5)
+        for a, b in itertools.pairwise(walk):
+            mid = (a + b) / 2.0
+            ax.annotate(
+                "",
+                xy=mid + 0.05 * (b - a),
+                xytext=mid - 0.05 * (b - a),
+                arrowprops={"arrowstyle": "-|>", "color": "tab:purple", "lw": 1.2},
+            )
         ax.annotate(
             spectator.name,
             walk[0],
@@ -112,6 +168,27 @@ def plot_paths(sim: Simulation, path: Path) -> Path:
             xytext=(4, 4),
             textcoords="offset points",
         )
+
+
+def paths_figure(sim: Simulation) -> Any:
+    """The room from above: walls, obstacles, spectators' walks (with their direction), every
+    robot's path (solid) over its slot's (dashed), its footprint at the start (light) and at
+    the end (dark), its obstacle stops (a diamond in its colour), faults and contacts."""
+    plt = _pyplot()
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    from choreolang.sim.metrics import plan_times_of, show_slots
+
+    data = sim.trace.arrays()
+    poses = data["poses"]
+    plan_t = plan_times_of(sim, data["t_s"])
+    slots = np.where((plan_t >= 0.0)[:, None, None], show_slots(sim, plan_t), np.nan)
+    roles = sim.roles
+    colours = _colours(len(roles))
+    fig, ax = plt.subplots(figsize=(8, 8), dpi=110)
+    _draw_world(ax, sim)
+    _spectator_walks(ax, sim)
     legend = len(roles) <= 12
     for i, role in enumerate(roles):
         colour = colours[i]
@@ -128,19 +205,11 @@ def plot_paths(sim: Simulation, path: Path) -> Path:
             ax.plot(box[:, 0], box[:, 1], color=colour, lw=0.8, alpha=alpha)
     t = data["t_s"]
     index = {role: i for i, role in enumerate(roles)}
-    blocked = data["blocked"]
+    stopped = False
     for i in range(len(roles)):
-        starts = np.nonzero(np.diff(np.concatenate([[0], blocked[:, i].astype(int)])) == 1)[0]
-        for k in starts:
-            ax.plot(
-                poses[k, i, 0],
-                poses[k, i, 1],
-                marker="s",
-                color="darkorange",
-                ms=6,
-                mfc="none",
-                mew=1.5,
-            )
+        for k, _, _ in _runs(data["blocked"][:, i], t, sim.t_s):
+            ax.plot(poses[k, i, 0], poses[k, i, 1], color=colours[i], zorder=5, **STOP_MARKER)
+            stopped = True
     from choreo_runtime.robot import Mode
 
     from choreolang.sim.engine import MODE_CODE
@@ -160,54 +229,110 @@ def plot_paths(sim: Simulation, path: Path) -> Path:
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.grid(True, lw=0.3, alpha=0.5)
-    ax.set_title(f"Paths (solid) and slots (dashed) — {_title(sim)}", fontsize=9)
-    handles = []
-    if legend:
-        handles = ax.get_legend_handles_labels()[0]
-    from matplotlib.lines import Line2D
-
+    ax.set_title(f"Robot paths and their slots — {_title(sim)}", fontsize=9)
+    handles = ax.get_legend_handles_labels()[0] if legend else []
+    grey = "0.3"
     handles += [
-        Line2D([], [], marker="s", color="darkorange", mfc="none", ls="", label="obstacle stop"),
-        Line2D([], [], marker="o", color="red", mfc="none", mew=2, ls="", label="fault"),
-        Line2D([], [], marker="x", color="red", mew=2, ls="", label="contact"),
+        Line2D([], [], color=grey, lw=1.6, label="path driven"),
+        Line2D([], [], color=grey, lw=0.8, ls="--", alpha=0.6, label="slot (planned)"),
+        Patch(facecolor=grey, alpha=0.175, edgecolor=grey, label="footprint at start"),
+        Patch(facecolor=grey, alpha=0.45, edgecolor=grey, label="footprint at end"),
     ]
+    if sim.world.spectators:
+        handles.append(
+            Line2D([], [], color="tab:purple", ls="-.", marker=">", ms=5, label="spectator's walk")
+        )
+    if stopped:
+        handles.append(Line2D([], [], color=grey, label="stop", **STOP_MARKER))
+    if faulted.any():
+        handles.append(
+            Line2D([], [], marker="o", color="red", mfc="none", mew=2, ls="", label="fault")
+        )
+    if sim.contact_list:
+        handles.append(Line2D([], [], marker="x", color="red", mew=2, ls="", label="contact"))
     ax.legend(handles=handles, fontsize=7, loc="best")
-    fig.tight_layout()
+    # Fixed margins: tight_layout would draw the whole figure once more only to measure it.
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.06, top=0.96)
+    return fig
+
+
+def plot_paths(sim: Simulation, path: Path) -> Path:
+    """`paths_figure` written to `path`."""
+    return _save(paths_figure(sim), path)
+
+
+def _save(fig: Any, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
     fig.savefig(path)
     plt.close(fig)
     return path
 
 
-def plot_speeds(sim: Simulation, path: Path) -> Path:
-    """Over plan time: commanded v and ω per robot; the distance of each formation pair
-    against its planned distance (the thesis measure); each robot's distance from its slot."""
+def speeds_figure(sim: Simulation) -> Any:
+    """Over show time (the simulation clock from the agreed start, running on through formation
+    holds, which are shaded): commanded v and ω per robot, with each robot's obstacle stops
+    marked in its colour; the distance of each formation pair against its planned distance
+    (the thesis measure); each robot's distance from its slot."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
     from choreolang.sim.metrics import leader_codes, plan_times_of, show_slots
 
     plt = _pyplot()
     data = sim.trace.arrays()
-    t = plan_times_of(sim, data["t_s"])
+    t = show_times(sim, data["t_s"])
+    plan_t = plan_times_of(sim, data["t_s"])
     poses, cmd = data["poses"], data["commands"]
-    slots = show_slots(sim, t)
+    slots = show_slots(sim, plan_t)
     roles = sim.roles
-    colours = _colours(len(roles))
+    styles = _line_styles(len(roles))
     fig, axes = plt.subplots(4, 1, figsize=(10, 10), dpi=100, sharex=True)
     started = t >= 0.0
     legend = len(roles) <= 12
+    ts = t[started]
     for i, role in enumerate(roles):
-        axes[0].plot(
-            t[started], cmd[started, i, 0], color=colours[i], lw=1.0, label=role if legend else None
-        )
-        axes[1].plot(t[started], cmd[started, i, 1], color=colours[i], lw=1.0)
+        style = styles[i]
+        axes[0].plot(ts, cmd[started, i, 0], label=role if legend else None, **style)
+        axes[1].plot(ts, cmd[started, i, 1], **style)
         err = np.hypot(poses[:, i, 0] - slots[:, i, 0], poses[:, i, 1] - slots[:, i, 1])
-        axes[3].plot(t[started], err[started], color=colours[i], lw=1.0)
+        axes[3].plot(ts, err[started], **style)
+    holds = hold_spans(sim, data)
+    for begin, end in holds:
+        for ax in axes:
+            ax.axvspan(begin, end, color=HOLD_COLOUR, alpha=HOLD_ALPHA, lw=0, gid="hold")
+    stopped = False
+    for i in range(len(roles)):
+        for k, begin, end in _runs(data["blocked"][:, i], t, float(t[-1]) if len(t) else 0.0):
+            colour = styles[i]["color"]
+            axes[0].plot([begin, end], [0.0, 0.0], color=colour, lw=4, alpha=0.6, gid="stop")
+            axes[0].plot(begin, cmd[k, i, 0], color=colour, gid="stop", **STOP_MARKER)
+            stopped = True
     axes[0].set_ylabel("commanded v (m/s)")
     axes[1].set_ylabel("commanded ω (rad/s)")
     axes[3].set_ylabel("distance from slot (m)")
-    if legend:
-        axes[0].legend(fontsize=7, ncol=min(len(roles), 6), loc="upper right")
+    handles = axes[0].get_legend_handles_labels()[0] if legend else []
+    if holds:
+        handles.append(
+            Patch(color=HOLD_COLOUR, alpha=HOLD_ALPHA, label="formation hold (plan clock stands)")
+        )
+    if stopped:
+        handles.append(Line2D([], [], color="0.3", label="stop", **STOP_MARKER))
+    if handles:
+        axes[0].legend(
+            handles=handles,
+            fontsize=7,
+            ncol=min(len(handles), 7),
+            loc="lower left",
+            bbox_to_anchor=(0.0, 1.0),
+            frameon=False,
+        )
     # Formation pairs: the nearest neighbour of each robot within its formation (a handful
     # of lines however large the fleet).
-    leaders = leader_codes(sim, np.repeat(t[:, None], len(roles), axis=1))
+    leaders = leader_codes(sim, np.repeat(plan_t[:, None], len(roles), axis=1))
+    import matplotlib
+
+    pair_colours = matplotlib.colormaps["Dark2"]
     shown = 0
     for i in range(len(roles)):
         for j in range(i + 1, len(roles)):
@@ -218,21 +343,30 @@ def plot_speeds(sim: Simulation, path: Path) -> Path:
             planned = np.hypot(*(slots[:, i, :2] - slots[:, j, :2]).T)
             actual = np.where(together, actual, np.nan)
             planned = np.where(together, planned, np.nan)
-            line = axes[2].plot(t, actual, lw=1.2, label=f"{roles[i]}–{roles[j]}")[0]
-            axes[2].plot(t, planned, lw=0.8, ls="--", color=line.get_color())
+            colour = pair_colours(shown)
+            axes[2].plot(t, actual, lw=1.2, color=colour, label=f"{roles[i]}–{roles[j]}")
+            axes[2].plot(t, planned, lw=0.8, ls="--", color=colour)
             shown += 1
-    axes[2].set_ylabel("distance between robots (m)\nactual — planned - -")
+    axes[2].set_ylabel("distance between robots (m)")
     axes[2].ticklabel_format(axis="y", useOffset=False)
     if shown:
-        axes[2].legend(fontsize=7, loc="upper right")
+        pairs = axes[2].get_legend_handles_labels()[0]
+        pairs += [
+            Line2D([], [], color="0.3", lw=1.2, label="actual"),
+            Line2D([], [], color="0.3", lw=0.8, ls="--", label="planned"),
+        ]
+        axes[2].legend(handles=pairs, fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     for ax in axes:
         ax.grid(True, lw=0.3, alpha=0.5)
-    axes[-1].set_xlabel("plan time (s)")
-    axes[0].set_title(f"Commanded speeds and distances — {_title(sim)}", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    axes[-1].set_xlabel("show time (s) — the clock from the agreed start, running on in holds")
+    fig.suptitle(f"Commanded speeds and distances — {_title(sim)}", fontsize=9, y=0.99)
+    fig.subplots_adjust(left=0.08, right=0.88, bottom=0.06, top=0.93, hspace=0.12)
+    return fig
+
+
+def plot_speeds(sim: Simulation, path: Path) -> Path:
+    """`speeds_figure` written to `path`."""
+    return _save(speeds_figure(sim), path)
 
 
 def write_plots(sim: Simulation, out_dir: Path) -> list[Path]:
