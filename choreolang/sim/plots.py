@@ -384,6 +384,19 @@ class _Scene:
         self.colours = _colours(len(self.roles))
         self.bodies = [ax.fill([], [], color=c, alpha=0.6, zorder=3)[0] for c in self.colours]
         self.trails = [ax.plot([], [], color=c, lw=1.0, zorder=2)[0] for c in self.colours]
+        self.names = [
+            ax.annotate(
+                role,
+                (0.0, 0.0),
+                xytext=(6, 6),
+                textcoords="offset points",
+                fontsize=7,
+                color=c,
+                fontweight="bold",
+                zorder=5,
+            )
+            for role, c in zip(self.roles, self.colours, strict=True)
+        ]
         self.spectators: list[Any] = []
         import matplotlib.patches as patches
 
@@ -407,30 +420,41 @@ class _Scene:
         self,
         poses: NDArray[Any],
         trail: NDArray[Any],
-        t_plan: float,
+        t_show: float,
         present: Any,
         spectators: NDArray[Any],
         blocked: Any,
+        held: bool = False,
     ) -> list[Any]:
         for i, role in enumerate(self.roles):
             spec = self.sim.plan.robots[role]
             x, y, theta = (float(v) for v in poses[i])
             box = _footprint(x, y, theta, spec.length_m, spec.width_m)
             self.bodies[i].set_xy(box)
-            self.bodies[i].set_edgecolor("darkorange" if blocked[i] else "none")
+            self.bodies[i].set_edgecolor("black" if blocked[i] else "none")
             self.bodies[i].set_linewidth(2.0 if blocked[i] else 0.0)
             self.trails[i].set_data(trail[:, i, 0], trail[:, i, 1])
+            self.names[i].xy = (x, y)
+            self.names[i].set_text(f"{role} · stop" if blocked[i] else role)
         for circle, p in zip(self.spectators, spectators, strict=True):
             circle.center = (float(p[0]), float(p[1]))
         for artist, here in zip(self.obstacles, present, strict=True):
             artist.set_visible(bool(here))
-        self.clock.set_text(f"t = {t_plan:6.1f} s")
+        hold = " · formation hold" if held else ""
+        self.clock.set_text(f"show time {t_show:6.1f} s{hold}")
         return self.artists
 
     @property
     def artists(self) -> list[Any]:
         """Everything that changes from frame to frame."""
-        return [*self.obstacles, *self.trails, *self.bodies, *self.spectators, self.clock]
+        return [
+            *self.obstacles,
+            *self.trails,
+            *self.bodies,
+            *self.spectators,
+            *self.names,
+            self.clock,
+        ]
 
 
 def _frame_limits(sim: Simulation, poses: NDArray[Any]) -> tuple[float, float, float, float]:
@@ -466,9 +490,7 @@ def write_animation(
 
     data = sim.trace.arrays()
     poses = data["poses"]
-    from choreolang.sim.metrics import plan_times_of
-
-    t = plan_times_of(sim, data["t_s"])
+    t = show_times(sim, data["t_s"])
     begin = int(np.searchsorted(t, -0.5))  # from just before the start
     steps = np.arange(begin, len(t))
     stride = max(1, round(seconds_per_frame / sim.config.control_period_s))
@@ -487,10 +509,17 @@ def write_animation(
     spectators = sim.trace.spectators
     present = sim.trace.present
     blocked = data["blocked"]
+    held = data["held"].any(axis=1)
 
     def update(k: int) -> list[Any]:
         return scene.draw(
-            poses[k], poses[begin : k + 1], float(t[k]), present[k], spectators[k], blocked[k]
+            poses[k],
+            poses[begin : k + 1],
+            float(t[k]),
+            present[k],
+            spectators[k],
+            blocked[k],
+            bool(held[k]),
         )
 
     if mp4 and shutil.which("ffmpeg"):
@@ -546,14 +575,15 @@ class LiveView:
         self.trail.append(tr.poses[-1])
         if len(self.trail) % 2:
             return  # 5 frames per second are plenty
-        t_plan = sim.world_time(tr.t_s[-1])
+        t_show = sim.world_time(tr.t_s[-1])
         self.scene.draw(
             tr.poses[-1],
             np.array(self.trail),
-            t_plan if math.isfinite(t_plan) else -1.0,
+            t_show if math.isfinite(t_show) else -1.0,
             tr.present[-1],
             tr.spectators[-1],
             tr.blocked[-1],
+            bool(tr.held and any(tr.held[-1])),
         )
         self.fig.canvas.draw_idle()
         self.plt.pause(0.001)
