@@ -153,12 +153,17 @@ def _spectator_walks(ax: Any, sim: Simulation) -> None:
         ax.plot(walk[:, 0], walk[:, 1], color="tab:purple", lw=1.0, ls="-.", alpha=0.7)
         ax.plot(*walk[0], marker="o", color="tab:purple", ms=5)
         for a, b in itertools.pairwise(walk):
-            mid = (a + b) / 2.0
+            mid, step = (a + b) / 2.0, (b - a) / max(float(np.hypot(*(b - a))), 1e-9) * 0.15
             ax.annotate(
                 "",
-                xy=mid + 0.05 * (b - a),
-                xytext=mid - 0.05 * (b - a),
-                arrowprops={"arrowstyle": "-|>", "color": "tab:purple", "lw": 1.2},
+                xy=mid + step,
+                xytext=mid - step,
+                arrowprops={
+                    "arrowstyle": "-|>",
+                    "color": "tab:purple",
+                    "lw": 1.2,
+                    "mutation_scale": 16,
+                },
             )
         ax.annotate(
             spectator.name,
