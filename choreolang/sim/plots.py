@@ -548,7 +548,7 @@ def write_animation(
             if artist.get_visible():
                 ax.draw_artist(artist)
         rgba = np.asarray(fig.canvas.buffer_rgba())
-        images.append(Image.fromarray(rgba[..., :3].copy()).quantize(colors=64))
+        images.append(Image.fromarray(rgba[..., :3].copy()).quantize(64, Image.Quantize.FASTOCTREE))
     plt.close(fig)
     out = out_dir / ANIMATION_GIF
     images[0].save(out, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
