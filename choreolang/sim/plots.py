@@ -191,6 +191,7 @@ def paths_figure(sim: Simulation) -> Any:
     slots = np.where((plan_t >= 0.0)[:, None, None], show_slots(sim, plan_t), np.nan)
     roles = sim.roles
     colours = _colours(len(roles))
+    widths = [0.3 + 0.6 * style["lw"] for style in _line_styles(len(roles))]
     fig, ax = plt.subplots(figsize=(8, 8), dpi=110)
     _draw_world(ax, sim)
     _spectator_walks(ax, sim)
@@ -200,7 +201,12 @@ def paths_figure(sim: Simulation) -> Any:
         ok = np.isfinite(slots[:, i, 0])
         ax.plot(slots[ok, i, 0], slots[ok, i, 1], color=colour, lw=0.8, ls="--", alpha=0.6)
         ax.plot(
-            poses[:, i, 0], poses[:, i, 1], color=colour, lw=1.6, label=role if legend else None
+            poses[:, i, 0],
+            poses[:, i, 1],
+            color=colour,
+            # Solid, the first robot widest: one that drives in another's tracks shows its own.
+            lw=widths[i],
+            label=role if legend else None,
         )
         spec = sim.plan.robots[role]
         for k, alpha in ((0, 0.35), (-1, 0.9)):
