@@ -115,6 +115,8 @@ def test_paths_legend_explains_slots_footprints_and_the_stop(box_run, figure):
     for label in ("R1", "R2", "slot (planned)", "footprint at start", "footprint at end", "stop"):
         assert label in labels
     assert "fault" not in labels and "contact" not in labels  # neither happened
+    paths = {line.get_label(): line for line in ax.get_lines() if line.get_label() in ("R1", "R2")}
+    assert paths["R1"].get_linewidth() > paths["R2"].get_linewidth()  # R1 shows under R2
     r1 = to_rgba(plots._colours(2)[0])
     stops = [line for line in ax.get_lines() if line.get_marker() == plots.STOP_MARKER["marker"]]
     assert stops and all(to_rgba(line.get_color()) == r1 for line in stops)
