@@ -602,6 +602,33 @@ ZERO_SPIN = _register(
     "robots R1 R2\nrow R1,R2 0 1.6\nmove 2 0\nspin 360\nmove 2 0\n",
 )
 
+SHOW_TOO_LONG = _register(
+    "C248",
+    "show-too-long",
+    _E,
+    "A show that would last more than an hour.",
+    "A show plays in front of an audience: an hour is the most it lasts. Compiling and "
+    "verifying a show takes time and memory in proportion to its length, so the checker "
+    "rejects a longer show before compiling it. Its length is a lower bound taken from the "
+    "timeline: every `move` at the cruise speed, every `circle` at its OMEGA as halved "
+    "to fit the cruise speed and π/2 rad/s, every `spin` at the fastest member's ω_max, "
+    "every `wait` as written; subformations run in parallel. The error points at the "
+    "instruction during which the show passes the hour, often a number with too many digits.",
+    _ROW2 + "move 99999 0\n",
+    _ROW2 + "move 20 0\n",
+)
+SPEED_TOO_SLOW = _register(
+    "C249",
+    "speed-too-slow",
+    _E,
+    "`speed` slower than 0.01 m/s.",
+    "At under 1 cm/s the formation stands still to the eye, and a robot's drive cannot hold "
+    "such a speed; a movement at it would also make the show last for ages. To stand still, "
+    "use `wait`.",
+    _ROW2 + "speed 0.0000001\nmove 2 0\n",
+    _ROW2 + "speed 0.1\nmove 2 0\n",
+)
+
 # ---------------------------------------------------------------------------- check: fleet files
 # A fleet file (`--fleet FILE`, choreolang.fleet) overrides catalogue figures and adds models.
 # Its examples are TOML, not scenarios.

@@ -44,3 +44,13 @@ CATALOGUE: dict[str, RobotModel] = {
 def cruise_speed_m_s(models: list[RobotModel]) -> float:
     """The default cruise speed of a formation: 0.7 x its slowest member's v_max."""
     return CRUISE_FRACTION * min(m.v_max_m_s for m in models)
+
+
+def halved_omega(omega_rad_s: float, radius_m: float, cruise_m_s: float) -> float:
+    """The thesis's rule: halve ω until ω·|r| is at most the cruise speed (and ω ≤ π/2)."""
+    omega = omega_rad_s
+    while omega > 0.0 and (
+        omega * abs(radius_m) > cruise_m_s + 1e-12 or omega > LEADER_W_MAX_RAD_S
+    ):
+        omega /= 2.0
+    return omega

@@ -53,7 +53,7 @@ from choreolang.compiler.profile import (
     sample_profile,
     speed_profile,
 )
-from choreolang.compiler.thesis_leader import drive_run, halved_omega
+from choreolang.compiler.thesis_leader import drive_run
 from choreolang.compiler.timetable import TimelineRow
 from choreolang.diagnostics import Diagnostic, Label
 from choreolang.formation import slot_offsets
@@ -62,6 +62,7 @@ from choreolang.models import (
     LEADER_W_MAX_RAD_S,
     RobotModel,
     cruise_speed_m_s,
+    halved_omega,
 )
 from choreolang.source import SourceFile, Span
 from choreolang.timeline import Show, Unit

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from choreolang.compiler.paths import Array, Element, Pose
+from choreolang.models import halved_omega
 
 STEP_S = 0.1
 REACHED_M = 0.3
@@ -47,16 +48,6 @@ class ThesisRun:
     boundaries: tuple[tuple[float, float], ...]
     end: Pose
     failure: int | None = None
-
-
-def halved_omega(omega_rad_s: float, radius_m: float, cruise_m_s: float) -> float:
-    """The thesis's rule: halve ω until ω·|r| is at most the cruise speed (and ω ≤ π/2)."""
-    omega = omega_rad_s
-    while omega > 0.0 and (
-        omega * abs(radius_m) > cruise_m_s + 1e-12 or omega > ANGULAR_LIMIT_RAD_S
-    ):
-        omega /= 2.0
-    return omega
 
 
 def _arc(pose: Pose, v: float, w: float, dt: float) -> Pose:

@@ -1,14 +1,15 @@
 """The rules of `choreo check` and `choreo lint`, one module per family.
 
 Check rules (errors and warnings of the semantic checker, C2xx): `roles`, `groups`,
-`changes`, `formations`, `movement`. Style rules (`choreo lint` only, L1xx–L3xx): `layout`,
-`numbers`, `show_style`. Importing this package registers them all in `base.RULES`.
+`changes`, `formations`, `movement`, `duration`. Style rules (`choreo lint` only, L1xx–L3xx):
+`layout`, `numbers`, `show_style`. Importing this package registers them all in `base.RULES`.
 """
 
 from __future__ import annotations
 
 from choreolang.rules import (  # noqa: F401  (importing registers the rules)
     changes,
+    duration,
     formations,
     groups,
     layout,
