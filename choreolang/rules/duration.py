@@ -122,8 +122,7 @@ def slow_speeds(context: Context) -> Iterator[Diagnostic]:
         v = speed.speed_m_s
         yield codes.SPEED_TOO_SLOW.at(
             v.span,
-            f"`speed {v.text}` is slower than a cruise speed may be, "
-            f"{metres(MIN_SPEED_M_S)} m/s",
+            f"`speed {v.text}` is under the slowest cruise speed, {metres(MIN_SPEED_M_S)} m/s",
             label="too slow",
             hint=f"write a speed of at least {metres(MIN_SPEED_M_S)} m/s such as `0.5`; to "
             "stand still, use `wait SECONDS`",
