@@ -60,6 +60,7 @@ def _argument_parser() -> argparse.ArgumentParser:
     _add_output_options(check)
     __import__("choreolang.cli_verify").cli_verify.add_check_options(check)
     __import__("choreolang.cli_compile").cli_compile.add_leader_options(check)
+    __import__("choreolang.cli_lint").cli_lint.add_fleet_option(check)
     check.set_defaults(handler=_run_check)
 
     demo = commands.add_parser(
@@ -128,14 +129,18 @@ def _check_one(name: str, data: bytes, **options: Any) -> CheckResult:
 
 
 def _run_check(args: argparse.Namespace) -> int:
-    from choreolang import cli_compile, cli_verify
+    from choreolang import cli_compile, cli_lint, cli_verify
     from choreolang.render import FileReport
 
     options = cli_verify.check_options(args)
     if options is None:
         return EXIT_USAGE
     options["leader"] = args.leader
-    reports: list[FileReport] = []
+    models, fleet_report, fleet_ok = cli_lint.load_fleet_option(args.fleet)
+    if not fleet_ok:
+        return EXIT_USAGE
+    options["models"] = models
+    reports: list[FileReport] = [fleet_report] if fleet_report and fleet_report.diagnostics else []
     results: list[CheckResult] = []
     io_failed = internal = False
     for path in args.files:

@@ -54,6 +54,9 @@ def add_parser(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         default="gif",
         help="animation to write (mp4 needs ffmpeg; default: gif)",
     )
+    from choreolang.cli_lint import add_fleet_option
+
+    add_fleet_option(simulate)
     simulate.set_defaults(handler=_run_simulate)
 
 
@@ -69,39 +72,50 @@ def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def _load(path: str) -> Any:
-    """The plan behind FILE (a plan .json, or a scenario compiled here); an int is an exit."""
+def _load(path: str, fleet: str | None = None) -> Any:
+    """The plan behind FILE (a plan .json, or a scenario compiled here with the models of the
+    fleet file `fleet`); an int is an exit."""
     from choreo_runtime.plan import PlanError, load_plan
 
     if path.endswith(".json"):
+        if fleet is not None:
+            return _error("--fleet applies to a scenario: a plan carries its robots' models")
         try:
             return load_plan(path)
         except PlanError as error:
             return _error(f"cannot use plan: {error}")
         except OSError as error:
             return _error(f"cannot read '{path}': {error.strerror or error}")
-    return _compile(path)
+    return _compile(path, fleet)
 
 
-def _compile(path: str) -> Any:
+def _compile(path: str, fleet: str | None = None) -> Any:
     """Check and compile a scenario (the stages `choreo compile` runs); the plan or an exit."""
     from choreo_runtime.plan import PlanError, load_plan
 
     from choreolang import timeline
     from choreolang.cli import _emit, _read
+    from choreolang.cli_lint import load_fleet_option
     from choreolang.compiler import compile_program
     from choreolang.pipeline import check_bytes
     from choreolang.render import FileReport
 
+    models, fleet_report, fleet_ok = load_fleet_option(fleet)
+    if not fleet_ok:
+        return EXIT_USAGE
+    if fleet_report is not None and fleet_report.diagnostics:
+        _emit([fleet_report], "human", "auto", sys.stderr)
+        if any(d.is_error for d in fleet_report.diagnostics):
+            return EXIT_FAILED
     data = _read(path)
     if data is None:
         return EXIT_USAGE
-    checked = check_bytes(path, data)
+    checked = check_bytes(path, data, models)
     if checked.has_errors or checked.program is None:
         _emit([FileReport(checked.source, checked.diagnostics)], "human", "auto", sys.stderr)
         return EXIT_FAILED
     show, _ = timeline.build(checked.program)
-    compiled = compile_program(checked.source, checked.program, show)
+    compiled = compile_program(checked.source, checked.program, show, models=models)
     if compiled.plan is None:
         _emit([FileReport(checked.source, compiled.diagnostics)], "human", "auto", sys.stderr)
         return EXIT_FAILED
@@ -119,7 +133,7 @@ def _run_simulate(args: argparse.Namespace) -> int:
             "--realtime needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); run "
             "without it and look at the plots and the animation it writes"
         )
-    plan = _load(args.file)
+    plan = _load(args.file, args.fleet)
     if isinstance(plan, int):
         return plan
     try:
