@@ -606,14 +606,16 @@ SHOW_TOO_LONG = _register(
     "C248",
     "show-too-long",
     _E,
-    "A show that would last more than an hour.",
-    "A show plays in front of an audience: an hour is the most it lasts. Compiling and "
-    "verifying a show takes time and memory in proportion to its length, so the checker "
-    "rejects a longer show before compiling it. Its length is a lower bound taken from the "
-    "timeline: every `move` at the cruise speed, every `circle` at its OMEGA as halved "
-    "to fit the cruise speed and π/2 rad/s, every `spin` at the fastest member's ω_max, "
-    "every `wait` as written; subformations run in parallel. The error points at the "
-    "instruction during which the show passes the hour, often a number with too many digits.",
+    "A show that would last more than an hour, or drive more than 10 km.",
+    "A show plays in front of an audience: an hour is the most it lasts, and 10 km (an hour "
+    "at 2.8 m/s) the most a formation drives. Compiling and verifying a show take time and "
+    "memory in proportion to its length (paths are sampled every few centimetres, robots "
+    "every 0.1 s and finer), so the checker rejects a longer show before compiling it. Its "
+    "length is a lower bound taken from the timeline: every `move` at the cruise speed, "
+    "every `circle` at its OMEGA as halved to fit the cruise speed and π/2 rad/s, every "
+    "`spin` at the fastest member's ω_max, every `wait` as written; subformations run in "
+    "parallel. The error points at the instruction during which the show passes the limit, "
+    "often a number with too many digits.",
     _ROW2 + "move 99999 0\n",
     _ROW2 + "move 20 0\n",
 )

@@ -11,12 +11,13 @@ compiles its units.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
 from choreolang import codes
-from choreolang.ast import Formation, Instruction, NewVL, Program, Say, group_of
+from choreolang.ast import Circle, Formation, Instruction, Move, NewVL, Program, Say, group_of
 from choreolang.diagnostics import Code, Diagnostic, Label
 from choreolang.source import Span
 
@@ -59,6 +60,13 @@ class Show:
     def children(self, unit_id: int) -> Iterator[Unit]:
         """The units that wait for `unit_id`."""
         return (u for u in self.units if unit_id in u.parents)
+
+
+def nominal_length_m(step: Move | Circle) -> float:
+    """How far a movement drives as written (a pure turn, `move 0 90`, drives nothing)."""
+    if isinstance(step, Move):
+        return max(step.distance_m.value, 0.0)
+    return abs(step.radius_m.value) * math.radians(abs(step.angle_deg.value))
 
 
 @dataclass

@@ -10,6 +10,7 @@ from __future__ import annotations
 import pytest
 
 from choreolang import checker, timeline
+from choreolang.models import RobotModel
 from choreolang.parser import parse
 from choreolang.pipeline import check_bytes
 from choreolang.rules.duration import show_crossings
@@ -41,6 +42,15 @@ def test_long_shows_are_rejected_before_compiling(body: str) -> None:
     assert result.compiled is None and result.verification is None
 
 
+def test_a_fast_fleet_model_still_may_not_drive_1000_km() -> None:
+    fast = {"fast": RobotModel("fast", 0.5, 0.4, 1000.0, a_max_m_s2=1000.0)}
+    text = "robots R1:fast R2:fast\nrow R1,R2 0 1.2\nmove 6000 0\nmove 4001 0\nmove 2 0\n"
+    result = check_bytes("fast.choreo", text.encode(), fast)  # 15 s, but 10 km
+    assert [d.code for d in result.diagnostics] == ["C248"]
+    assert result.source.position(result.diagnostics[0].span.start).line == 4
+    assert "10 km" in result.diagnostics[0].message and result.compiled is None
+
+
 def test_tiny_speed_is_too_slow_not_a_reversal() -> None:
     result = check_bytes("slow.choreo", (HEADER + "speed 0.0000000000000001\nmove 2 0\n").encode())
     assert [d.code for d in result.diagnostics] == ["C249"]
@@ -58,8 +68,8 @@ def test_parallel_subformations_do_not_add_up() -> None:
         "row R1 0 0\nrow R2 0 0\nnewVL\nwait 2000 left\nwait 2000 right\n"
     )
     context = _context(text)
-    crossings, total = show_crossings(context)
-    assert crossings == [] and 2000 < total < 2010
+    crossings, length = show_crossings(context)
+    assert crossings == [] and 2000 < length.duration_s < 2010 and length.path_m == 2
     crossings, _ = show_crossings(context, limit_s=1000)  # each subformation passes it
     assert sorted(c.unit.group or "" for c in crossings) == ["left", "right"]
 
@@ -78,7 +88,7 @@ def test_bound_is_a_lower_bound_on_the_compiled_length() -> None:
         result = check_bytes(path.name, path.read_bytes())
         if result.compiled is None or result.compiled.plan is None:
             continue  # the examples of mistakes
-        _, bound = show_crossings(_context(path.read_text("utf-8")))
+        bound = show_crossings(_context(path.read_text("utf-8")))[1].duration_s
         duration = result.compiled.plan["duration"]
         assert 0 < bound <= duration + 1e-6, path.name
         compared.append((path.name, round(bound / duration, 2)))

@@ -65,7 +65,7 @@ from choreolang.models import (
     halved_omega,
 )
 from choreolang.source import SourceFile, Span
-from choreolang.timeline import Show, Unit
+from choreolang.timeline import Show, Unit, nominal_length_m
 
 CORNER_MARGIN_M = 0.2
 """A corner's radius exceeds the formation's widest |d| by this: the inner robot keeps driving
@@ -151,13 +151,6 @@ class _Run:
 
 def _same(a: tuple[float, float], b: tuple[float, float]) -> bool:
     return math.hypot(a[0] - b[0], a[1] - b[1]) <= _SAME_OFFSET_M
-
-
-def _nominal_length(step: Move | Circle) -> float:
-    """How far a movement drives as written (a pure turn, `move 0 90`, drives nothing)."""
-    if isinstance(step, Move):
-        return max(step.distance_m.value, 0.0)
-    return abs(step.radius_m.value) * math.radians(abs(step.angle_deg.value))
 
 
 def _first_turn(unit: Unit) -> float:
@@ -745,7 +738,7 @@ class Assembler:
                 epoch.pending, epoch.pending_step = target, line
             if k == len(run.movements):
                 break
-            if epoch.pending is not None and _nominal_length(run.movements[k]) > 1e-9:
+            if epoch.pending is not None and nominal_length_m(run.movements[k]) > 1e-9:
                 assert epoch.pending_step is not None
                 morphs.append((epoch.pending, epoch.pending_step))
                 current = dict(epoch.pending)

@@ -19,19 +19,30 @@ from choreolang.diagnostics import Diagnostic
 from choreolang.models import RobotModel, cruise_speed_m_s, halved_omega
 from choreolang.rules.base import Stage, rule
 from choreolang.rules.context import Context, metres
-from choreolang.timeline import Unit
+from choreolang.timeline import Unit, nominal_length_m
 
 MAX_SHOW_S = 3600.0  # a show in front of an audience lasts at most an hour
+MAX_PATH_M = 10_000.0  # an hour at 2.8 m/s; the compiler samples paths every few centimetres
 MIN_SPEED_M_S = 0.01  # 1 cm/s: slower is standing still to the eye, and below what drives hold
 
 
 @dataclass(frozen=True)
 class Crossing:
-    """The instruction during which the show's nominal length passes `MAX_SHOW_S`."""
+    """The instruction during which the show's nominal length passes a limit: `MAX_SHOW_S`
+    (`in_time`) or `MAX_PATH_M` of driving."""
 
     instruction: Instruction
     unit: Unit
-    end_s: float  # the lower bound on when that instruction ends
+    in_time: bool
+    end: float  # the lower bound on when (s) or after how far (m) that instruction ends
+
+
+@dataclass(frozen=True)
+class Length:
+    """Lower bounds on the whole show's length: how long it lasts, how far a leader drives."""
+
+    duration_s: float
+    path_m: float
 
 
 def too_slow(speed: Speed) -> bool:
@@ -44,7 +55,7 @@ def step_duration_s(step: Instruction, cruise_m_s: float, models: list[RobotMode
     exceeds), an arc at its halved ω (the compiler's rule), spinning at the fastest member's
     ω_max, waiting as written; everything else 0."""
     if isinstance(step, Move):
-        return max(step.distance_m.value, 0.0) / cruise_m_s
+        return nominal_length_m(step) / cruise_m_s
     if isinstance(step, Circle):
         sweep = math.radians(max(step.angle_deg.value, 0.0))
         omega = halved_omega(step.omega_rad_s.value, step.radius_m.value, cruise_m_s)
@@ -56,37 +67,47 @@ def step_duration_s(step: Instruction, cruise_m_s: float, models: list[RobotMode
     return 0.0
 
 
-def show_crossings(context: Context, limit_s: float = MAX_SHOW_S) -> tuple[list[Crossing], float]:
-    """Where each unit's timeline passes `limit_s`, counting from the show's start, and the
-    lower bound on the whole show's length.
+def show_crossings(
+    context: Context, limit_s: float = MAX_SHOW_S, limit_m: float = MAX_PATH_M
+) -> tuple[list[Crossing], Length]:
+    """Where each unit's timeline passes `limit_s` or `limit_m` of driving, counting from the
+    show's start, and the lower bounds on the whole show's length.
 
     Units run in parallel and a unit starts when its parents have ended, so a unit's nominal
-    start is the latest end of its parents. A unit that starts after the limit only continues a
-    crossing already reported in a parent, and is not reported again.
+    start is the latest end of its parents (and its leader has driven the longest of their
+    paths). A unit that starts past a limit only continues a crossing already reported in a
+    parent, and is not reported again.
     """
-    end: dict[int, float] = {}
-    cruise_at_end: dict[int, float] = {}
+    end: dict[int, tuple[float, float, float]] = {}  # unit -> (time, path, cruise) at its end
     found = []
     for unit in context.show.units:
         models = [m for r in sorted(unit.roles) if (m := context.role_models.get(r)) is not None]
         if not models:
-            return [], 0.0  # unknown models are reported (C204); their limits are unknown
+            return [], Length(0.0, 0.0)  # unknown models are reported (C204): no limits known
         if unit.parents:
-            t = max(end.get(p, 0.0) for p in unit.parents)
-            cruise = min(cruise_at_end.get(p, math.inf) for p in unit.parents)
+            t = max(end[p][0] for p in unit.parents)
+            path = max(end[p][1] for p in unit.parents)
+            cruise = min(end[p][2] for p in unit.parents)
         else:
-            t, cruise = 0.0, cruise_speed_m_s(models)
-        crossed = t > limit_s
+            t, path, cruise = 0.0, 0.0, cruise_speed_m_s(models)
+        crossed_s, crossed_m = t > limit_s, path > limit_m
         for step in unit.steps:
             if isinstance(step, Speed) and step.speed_m_s.value >= MIN_SPEED_M_S:
                 cruise = step.speed_m_s.value
             t += step_duration_s(step, cruise, models)
-            if t > limit_s and not crossed:
-                found.append(Crossing(step, unit, t))
-                crossed = True
-        end[unit.id] = t
-        cruise_at_end[unit.id] = cruise
-    return found, max(end.values(), default=0.0)
+            if isinstance(step, Move | Circle):
+                path += nominal_length_m(step)
+            if t > limit_s and not crossed_s:
+                found.append(Crossing(step, unit, True, t))
+                crossed_s = True
+            elif path > limit_m and not crossed_m:
+                found.append(Crossing(step, unit, False, path))
+                crossed_m = True
+        end[unit.id] = (t, path, cruise)
+    ends = end.values()
+    return found, Length(
+        max((e[0] for e in ends), default=0.0), max((e[1] for e in ends), default=0.0)
+    )
 
 
 def _duration(seconds: float) -> str:
@@ -96,22 +117,38 @@ def _duration(seconds: float) -> str:
     return f"{hours:,.0f} h" if hours < 1e9 else f"{hours:.1e} h"
 
 
+def _distance(metres: float) -> str:
+    return f"{metres / 1000:,.0f} km" if metres < 1e12 else f"{metres / 1000:.1e} km"
+
+
 @rule(Stage.CHECK, codes.SHOW_TOO_LONG)
 def show_length(context: Context) -> Iterator[Diagnostic]:
     """The show lasts at most an hour."""
     if context.structure_failed:
         return
-    crossings, total_s = show_crossings(context)
+    crossings, length = show_crossings(context)
     for crossing in crossings:
         group = crossing.unit.group
         who = f"the subformation `{group}`" if group else "the formation"
+        if crossing.in_time:
+            message = (
+                f"the show would last at least {_duration(length.duration_s)}, more than an "
+                f"hour: {who} passes the hour during this instruction"
+            )
+            label = f"ends at {_duration(crossing.end)} at the earliest"
+        else:
+            message = (
+                f"the show would drive {_distance(length.path_m)}, more than "
+                f"{_distance(MAX_PATH_M)}: {who} passes {_distance(MAX_PATH_M)} during this "
+                "instruction"
+            )
+            label = f"{_distance(crossing.end)} driven by its end"
         yield codes.SHOW_TOO_LONG.at(
             crossing.instruction.span,
-            f"the show would last at least {_duration(total_s)}, more than an hour: "
-            f"{who} passes the hour during this instruction",
-            label=f"ends at {_duration(crossing.end_s)} at the earliest",
-            hint="a show lasts at most an hour; check the numbers of this line (metres, "
-            "degrees, seconds), or split the show into several scenarios",
+            message,
+            label=label,
+            hint="a show lasts at most an hour and drives at most 10 km; check the numbers of "
+            "this line (metres, degrees, seconds), or split the show into several scenarios",
         )
 
 
