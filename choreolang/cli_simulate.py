@@ -217,6 +217,23 @@ class _progress:
             self.bar.stop()
 
 
+ENDINGS = {
+    "overtime": "the robots had not settled {overtime:g} s after the plan's end",
+    "refused": "a robot refused the plan",
+    "did not start": "the robots did not all start",
+}
+"""Why a run ended, when not by settling (the run's `ended` in metrics.json)."""
+
+
+def _ended(result: Any) -> str:
+    """` (ended overtime: ...)` for a run that did not end by settling; else nothing."""
+    reason = result.metrics["run"].get("ended")
+    if reason == "settled":
+        return ""
+    why = ENDINGS.get(str(reason), "").format(overtime=result.simulation.config.max_overtime_s)
+    return f" (ended {reason}: {why})" if why else f" (ended {reason})"
+
+
 def _summary(result: Any, out: Path, animation: str) -> None:
     m = result.metrics
     f = m["formation"]
@@ -226,7 +243,7 @@ def _summary(result: Any, out: Path, animation: str) -> None:
     robots_held = [h["robot"] for h in m["holds"]]
     holds = max((robots_held.count(r) for r in set(robots_held)), default=0)
     lines = [
-        f"simulated {m['sim_time_s']:.1f} s in {m['wall_time_s']:.2f} s "
+        f"simulated {m['sim_time_s']:.1f} s{_ended(result)} in {m['wall_time_s']:.2f} s "
         f"({m['speedup']}× real time), {len(result.simulation.roles)} robots, "
         f"{m['run']['controller']} controller",
         f"formation: max pair error {f['max_pair_error_m']} m, max slot error "
