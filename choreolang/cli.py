@@ -152,13 +152,14 @@ def _run_check(args: argparse.Namespace) -> int:
         internal |= any(d.code.startswith("E") for d in result.diagnostics)
         reports.append(FileReport(result.source, result.diagnostics))
         results.append(result)
-    _emit(reports, args.format, args.color, sys.stdout)
+    _emit(reports, args.format, args.color, sys.stdout, summary=not args.timeline)
     if args.timeline:
         for result in results:
             if result.compiled is not None and result.compiled.plan is not None:
                 cli_compile.print_timeline(
                     result.compiled, result.source.name, args.color, sys.stdout
                 )
+        _emit_summary(reports, args.format, args.color, sys.stdout)
     io_failed |= not cli_verify.write_reports(args, results)
     if io_failed or internal:
         return EXIT_USAGE
@@ -166,7 +167,11 @@ def _run_check(args: argparse.Namespace) -> int:
     return EXIT_ERRORS if has_errors else EXIT_OK
 
 
-def _emit(reports: list[FileReport], fmt: str, color: str, out: TextIO) -> None:
+def _emit(
+    reports: list[FileReport], fmt: str, color: str, out: TextIO, *, summary: bool = True
+) -> None:
+    """Print the reports in `fmt`; in human format, the summary line last (unless `summary` is
+    False: then the caller prints it with `_emit_summary` after what it adds)."""
     from choreolang import render
 
     if fmt == "json":
@@ -178,19 +183,33 @@ def _emit(reports: list[FileReport], fmt: str, color: str, out: TextIO) -> None:
         return
     if not reports:
         return
+    console = _console(color, out)
+    for report in reports:
+        render.render_human(report, console)
+    if summary:
+        _emit_summary(reports, fmt, color, out)
+
+
+def _emit_summary(reports: list[FileReport], fmt: str, color: str, out: TextIO) -> None:
+    """The human format's closing line ("checked 2 files: ..."); nothing in other formats."""
+    from choreolang import render
+
+    if fmt != "human" or not reports:
+        return
+    text, style = render.summary_line(reports)
+    _console(color, out).print(text, style=style, highlight=False)
+
+
+def _console(color: str, out: TextIO) -> Any:
     from rich.console import Console
 
-    console = Console(
+    return Console(
         file=out,
         force_terminal=True if color == "always" else None,
         no_color=color == "never" or None,
         highlight=False,
         soft_wrap=True,
     )
-    for report in reports:
-        render.render_human(report, console)
-    text, style = render.summary_line(reports)
-    console.print(text, style=style, highlight=False)
 
 
 # ---------------------------------------------------------------------------- demo

@@ -132,4 +132,5 @@ def print_timeline(compiled: CompileResult, name: str, color: str, out: Any) -> 
         width=120,
     )
     duration = compiled.plan["duration"] if compiled.plan else 0.0
-    render_timeline(compiled.timeline, console, title=f"{name}: {duration:.1f} s")
+    console.print(f"{name}: {duration:.1f} s", style="italic")  # a table's title is padded
+    render_timeline(compiled.timeline, console)

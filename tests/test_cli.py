@@ -163,9 +163,11 @@ def test_timeline_after_the_diagnostics_for_each_scenario_that_compiled(
     argv = ["check", "--timeline", "--color", "never", str(GOOD), str(TYPO)]
     code, out, _ = run(argv, capsys)
     assert code == 1
-    summary = out.index("checked 2 files: 1 error and 0 warnings")
-    assert out.index(f"{GOOD}: ") > summary and f"{TYPO}: " not in out
-    rows = [line for line in out[summary:].splitlines() if "move " in line]
+    summary = out.index("checked 2 files: 1 error and 0 warnings")  # the last line
+    assert out.endswith("checked 2 files: 1 error and 0 warnings\n")
+    title = out.index(f"{GOOD}: ")
+    assert out.index("error[") < title < summary and f"{TYPO}: " not in out
+    rows = [line for line in out[title:summary].splitlines() if "move " in line]
     assert [r.split("│")[2].strip() for r in rows] == ["move 2 0", "move 2 -90", "move 4 90"]
     assert all(r.rstrip().endswith(" s") for r in rows)
 
