@@ -659,9 +659,11 @@ FLEET_BAD_VALUE = _register(
     "C252",
     "fleet-bad-value",
     _E,
-    "A fleet value that is not a positive, finite number.",
+    "A fleet value that is not a positive, finite number, or beyond what a show's robot has.",
     "Every figure of a model is a positive number in the unit its key names (metres, m/s, "
-    "rad/s, m/s², rad/s²).",
+    "rad/s, m/s², rad/s²), and at most: 10 m long or wide, 10 m/s, 4π rad/s (two turns a "
+    "second), 20 m/s², 100 rad/s². Beyond that it is not a robot of a show on a floor, and "
+    "the verifier's work grows with how fast robots move and turn.",
     "[models.husky]\nv_max_m_s = -0.8\n",
     "[models.husky]\nv_max_m_s = 0.8\n",
 )

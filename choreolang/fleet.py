@@ -12,8 +12,9 @@ footprint and top speed:
     width_m = 0.43
     v_max_m_s = 2.0             # w_max_rad_s, a_max_m_s2, alpha_max_rad_s2 are optional
 
-Every figure is a positive, finite number in the unit its key names. Mistakes are diagnostics
-on the fleet file (C250–C253); the entries without mistakes still apply.
+Every figure is a positive, finite number in the unit its key names, at most `LIMITS`.
+Mistakes are diagnostics on the fleet file (C250–C253); the entries without mistakes still
+apply.
 """
 
 from __future__ import annotations
@@ -39,6 +40,16 @@ else:  # pragma: no cover - Python 3.10
 
 FIELDS = ("length_m", "width_m", "v_max_m_s", "w_max_rad_s", "a_max_m_s2", "alpha_max_rad_s2")
 REQUIRED_FOR_NEW = ("length_m", "width_m", "v_max_m_s")
+LIMITS = {
+    "length_m": (10.0, "m"),
+    "width_m": (10.0, "m"),
+    "v_max_m_s": (10.0, "m/s"),
+    "w_max_rad_s": (4 * math.pi, "rad/s"),
+    "a_max_m_s2": (20.0, "m/s²"),
+    "alpha_max_rad_s2": (100.0, "rad/s²"),
+}
+"""The largest value of each figure: a robot of a show on a floor, not a car or a drone (and
+the verifier's work grows with how fast the robots move and turn)."""
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*")
 _POSITION = re.compile(r"\s*\(at line (\d+), column (\d+)\)$")
 _AT_END = re.compile(r"\s*\(at end of document\)$")
@@ -150,6 +161,16 @@ class _Loader:
                     self._find(key, after=name, value=True),
                     f"`{key}` of model `{name}` must be a positive number, found {value!r}",
                     f"write e.g. `{key} = {getattr(CATALOGUE['husky'], key)}`",
+                )
+                continue
+            top, unit = LIMITS[key]
+            if number > top:
+                self._error(
+                    codes.FLEET_BAD_VALUE,
+                    self._find(key, after=name, value=True),
+                    f"`{key}` of model `{name}` is {value!r}, more than the {top:.4g} {unit} a "
+                    "show's robot may have",
+                    f"write the robot's real figure, at most {top:.4g} {unit}",
                 )
                 continue
             figures[key] = number

@@ -89,3 +89,15 @@ def test_simulate_refuses_a_fleet_for_a_plan(
         ["simulate", str(plan), "--fleet", str(fleet), "--out", str(tmp_path / "run")], capsys
     )
     assert code == 2 and "--fleet applies to a scenario" in err
+
+
+def test_fleet_figures_have_upper_bounds() -> None:
+    from choreolang.fleet import LIMITS, load_fleet
+    from choreolang.source import SourceFile
+
+    text = "[models.fast]\nlength_m = 0.5\nwidth_m = 0.4\nv_max_m_s = 10\nw_max_rad_s = 1000000\n"
+    fleet = load_fleet(SourceFile("fleet.toml", text))
+    assert [d.code for d in fleet.diagnostics] == ["C252"]
+    assert "w_max_rad_s" in fleet.diagnostics[0].message
+    assert fleet.models["fast"].v_max_m_s == LIMITS["v_max_m_s"][0]  # at the bound: allowed
+    assert fleet.models["fast"].w_max_rad_s < 1000  # the figure out of bounds does not apply
