@@ -10,6 +10,7 @@ DEFAULT_A_MAX_M_S2 = 1.0
 DEFAULT_ALPHA_MAX_RAD_S2 = 2.0
 LEADER_W_MAX_RAD_S = math.pi / 2  # thesis §4.2: the formation may not turn faster
 CRUISE_FRACTION = 0.7  # thesis §4.1: the leader drives at 70 % of the slowest v_max
+MIN_SPEED_M_S = 0.01  # the slowest cruise speed: slower stands still to the eye (C249)
 STOP_DISTANCE_M = 0.55  # thesis §5.2: an obstacle closer than this stops the robot
 
 

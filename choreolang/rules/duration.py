@@ -1,4 +1,4 @@
-"""How long the show lasts (C248) and how slow a cruise speed may be (C249), before compiling.
+"""How long the show lasts (C248), reckoned before compiling.
 
 The compiler samples every leader's path and the verifier every robot's slot on a time grid,
 so their work grows with the show's length: a show of hours would take minutes and gigabytes
@@ -16,14 +16,13 @@ from dataclasses import dataclass
 from choreolang import codes
 from choreolang.ast import Circle, Instruction, Move, Speed, Spin, Wait
 from choreolang.diagnostics import Diagnostic
-from choreolang.models import RobotModel, cruise_speed_m_s, halved_omega
+from choreolang.models import MIN_SPEED_M_S, RobotModel, cruise_speed_m_s, halved_omega
 from choreolang.rules.base import Stage, rule
-from choreolang.rules.context import Context, metres
+from choreolang.rules.context import Context
 from choreolang.timeline import Unit, nominal_length_m
 
 MAX_SHOW_S = 3600.0  # a show in front of an audience lasts at most an hour
 MAX_PATH_M = 10_000.0  # an hour at 2.8 m/s; the compiler samples paths every few centimetres
-MIN_SPEED_M_S = 0.01  # 1 cm/s: slower is standing still to the eye, and below what drives hold
 
 
 @dataclass(frozen=True)
@@ -43,11 +42,6 @@ class Length:
 
     duration_s: float
     path_m: float
-
-
-def too_slow(speed: Speed) -> bool:
-    """True for a positive `speed` under `MIN_SPEED_M_S` (zero and less are C245)."""
-    return 0 < speed.speed_m_s.value < MIN_SPEED_M_S
 
 
 def step_duration_s(step: Instruction, cruise_m_s: float, models: list[RobotModel]) -> float:
@@ -149,18 +143,4 @@ def show_length(context: Context) -> Iterator[Diagnostic]:
             label=label,
             hint="a show lasts at most an hour and drives at most 10 km; check the numbers of "
             "this line (metres, degrees, seconds), or split the show into several scenarios",
-        )
-
-
-@rule(Stage.CHECK, codes.SPEED_TOO_SLOW)
-def slow_speeds(context: Context) -> Iterator[Diagnostic]:
-    """`speed` is at least 0.01 m/s."""
-    for speed in (i for i in context.program.body if isinstance(i, Speed) and too_slow(i)):
-        v = speed.speed_m_s
-        yield codes.SPEED_TOO_SLOW.at(
-            v.span,
-            f"`speed {v.text}` is under the slowest cruise speed, {metres(MIN_SPEED_M_S)} m/s",
-            label="too slow",
-            hint=f"write a speed of at least {metres(MIN_SPEED_M_S)} m/s such as `0.5`; to "
-            "stand still, use `wait SECONDS`",
         )

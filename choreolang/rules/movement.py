@@ -1,4 +1,4 @@
-"""Movement and the extensions' numbers (C240–C247): what the robots can actually drive.
+"""Movement and the extensions' numbers (C240–C247, C249): what the robots can actually drive.
 
 Corners and turns from standstill that take the leader more than 0.3 m off the nominal path,
 and movements for which no path within the robots' limits exists, need the compiled path:
@@ -12,7 +12,7 @@ from collections.abc import Iterator
 from choreolang import codes
 from choreolang.ast import Circle, Move, Speed, Spin, Wait
 from choreolang.diagnostics import Diagnostic
-from choreolang.models import CRUISE_FRACTION
+from choreolang.models import CRUISE_FRACTION, MIN_SPEED_M_S
 from choreolang.rules.base import Stage, rule
 from choreolang.rules.context import Context, metres
 
@@ -89,9 +89,9 @@ def circle_radius(context: Context) -> Iterator[Diagnostic]:
         )
 
 
-@rule(Stage.CHECK, codes.SPEED_ABOVE_V_MAX, codes.SPEED_NOT_POSITIVE)
+@rule(Stage.CHECK, codes.SPEED_ABOVE_V_MAX, codes.SPEED_NOT_POSITIVE, codes.SPEED_TOO_SLOW)
 def speeds(context: Context) -> Iterator[Diagnostic]:
-    """`speed` is positive and within the slowest member's v_max."""
+    """`speed` is positive, at least 0.01 m/s and within the slowest member's v_max."""
     for speed in (i for i in context.program.body if isinstance(i, Speed)):
         v = speed.speed_m_s
         if v.value <= 0:
@@ -100,6 +100,15 @@ def speeds(context: Context) -> Iterator[Diagnostic]:
                 f"the cruise speed must be positive, found `{v.text}`",
                 label="not positive",
                 hint="write a speed in m/s such as `0.5`; to stand still, use `wait SECONDS`",
+            )
+            continue
+        if v.value < MIN_SPEED_M_S:
+            yield codes.SPEED_TOO_SLOW.at(
+                v.span,
+                f"`speed {v.text}` is under the slowest cruise speed, {metres(MIN_SPEED_M_S)} m/s",
+                label="too slow",
+                hint=f"write a speed of at least {metres(MIN_SPEED_M_S)} m/s such as `0.5`; to "
+                "stand still, use `wait SECONDS`",
             )
             continue
         unit = context.trace.unit_of.get(speed.span.start)
