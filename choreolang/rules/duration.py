@@ -106,7 +106,7 @@ def show_crossings(
 
 def _duration(seconds: float) -> str:
     if seconds < 2 * 3600:
-        return f"{seconds / 60:.0f} min"
+        return f"{seconds / 60:.1f} min"
     hours = seconds / 3600
     return f"{hours:,.0f} h" if hours < 1e9 else f"{hours:.1e} h"
 
