@@ -602,6 +602,35 @@ ZERO_SPIN = _register(
     "robots R1 R2\nrow R1,R2 0 1.6\nmove 2 0\nspin 360\nmove 2 0\n",
 )
 
+SHOW_TOO_LONG = _register(
+    "C248",
+    "show-too-long",
+    _E,
+    "A show that would last more than an hour, or drive more than 10 km.",
+    "A show plays in front of an audience: an hour is the most it lasts, and 10 km (an hour "
+    "at 2.8 m/s) the most a formation drives. Compiling and verifying a show take time and "
+    "memory in proportion to its length (paths are sampled every few centimetres, robots "
+    "every 0.1 s and finer), so the checker rejects a longer show before compiling it. Its "
+    "length is a lower bound taken from the timeline: every `move` at the cruise speed, "
+    "every `circle` at its OMEGA as halved to fit the cruise speed and π/2 rad/s, every "
+    "`spin` at the fastest member's ω_max, every `wait` as written; subformations run in "
+    "parallel. The error points at the instruction during which the show passes the limit, "
+    "often a number with too many digits.",
+    _ROW2 + "move 99999 0\n",
+    _ROW2 + "move 20 0\n",
+)
+SPEED_TOO_SLOW = _register(
+    "C249",
+    "speed-too-slow",
+    _E,
+    "`speed` slower than 0.01 m/s.",
+    "At under 1 cm/s the formation stands still to the eye, and a robot's drive cannot hold "
+    "such a speed; a movement at it would also make the show last for ages. To stand still, "
+    "use `wait`.",
+    _ROW2 + "speed 0.0000001\nmove 2 0\n",
+    _ROW2 + "speed 0.1\nmove 2 0\n",
+)
+
 # ---------------------------------------------------------------------------- check: fleet files
 # A fleet file (`--fleet FILE`, choreolang.fleet) overrides catalogue figures and adds models.
 # Its examples are TOML, not scenarios.
@@ -630,9 +659,11 @@ FLEET_BAD_VALUE = _register(
     "C252",
     "fleet-bad-value",
     _E,
-    "A fleet value that is not a positive, finite number.",
+    "A fleet value that is not a positive, finite number, or beyond what a show's robot has.",
     "Every figure of a model is a positive number in the unit its key names (metres, m/s, "
-    "rad/s, m/s², rad/s²).",
+    "rad/s, m/s², rad/s²), and at most: 10 m long or wide, 10 m/s, 4π rad/s (two turns a "
+    "second), 20 m/s², 100 rad/s². Beyond that it is not a robot of a show on a floor, and "
+    "the verifier's work grows with how fast robots move and turn.",
     "[models.husky]\nv_max_m_s = -0.8\n",
     "[models.husky]\nv_max_m_s = 0.8\n",
 )

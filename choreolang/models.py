@@ -10,6 +10,7 @@ DEFAULT_A_MAX_M_S2 = 1.0
 DEFAULT_ALPHA_MAX_RAD_S2 = 2.0
 LEADER_W_MAX_RAD_S = math.pi / 2  # thesis §4.2: the formation may not turn faster
 CRUISE_FRACTION = 0.7  # thesis §4.1: the leader drives at 70 % of the slowest v_max
+MIN_SPEED_M_S = 0.01  # the slowest cruise speed: slower stands still to the eye (C249)
 STOP_DISTANCE_M = 0.55  # thesis §5.2: an obstacle closer than this stops the robot
 
 
@@ -44,3 +45,13 @@ CATALOGUE: dict[str, RobotModel] = {
 def cruise_speed_m_s(models: list[RobotModel]) -> float:
     """The default cruise speed of a formation: 0.7 x its slowest member's v_max."""
     return CRUISE_FRACTION * min(m.v_max_m_s for m in models)
+
+
+def halved_omega(omega_rad_s: float, radius_m: float, cruise_m_s: float) -> float:
+    """The thesis's rule: halve ω until ω·|r| is at most the cruise speed (and ω ≤ π/2)."""
+    omega = omega_rad_s
+    while omega > 0.0 and (
+        omega * abs(radius_m) > cruise_m_s + 1e-12 or omega > LEADER_W_MAX_RAD_S
+    ):
+        omega /= 2.0
+    return omega
