@@ -325,3 +325,15 @@ def test_fmt_leaves_broken_files_alone_and_exits_2(
     latin1.write_bytes(b"robots R1 # caf\xe9\n")
     code, _, err = run(["fmt", "--check", str(latin1)], capsys)
     assert code == 2 and "error[P001]" in err
+
+
+def test_the_readme_scenario_is_canonical_and_checks_clean() -> None:
+    from choreolang.pipeline import check_source
+    from tests.conftest import ROOT
+
+    readme = (ROOT / "README.md").read_text("utf-8")
+    block = readme.split("A choreographer writes a scenario:", 1)[1].split("```", 2)[1]
+    text = block.lstrip("\n")
+    assert text.startswith("robots ")
+    assert format_text(text) == text
+    assert check_source(SourceFile("README.md", text)).diagnostics == ()
