@@ -181,11 +181,15 @@ def summary_line(reports: Sequence[FileReport]) -> tuple[str, str]:
     files = len(reports)
     noun = "file" if files == 1 else "files"
     errors, warnings = counts[Severity.ERROR], counts[Severity.WARNING]
-    if not errors and not warnings:
-        return f"checked {files} {noun}: no problems found", "bold green"
+    infos = counts[Severity.INFO]
 
     def plural(n: int, word: str) -> str:
         return f"{n} {word}{'' if n == 1 else 's'}"
 
+    # Infos (e.g. V301: the thesis leader beyond a robot's limits) are no problems, but a
+    # summary that hid them would read as if nothing had been said.
+    notes = f" ({plural(infos, 'note')} above)" if infos else ""
+    if not errors and not warnings:
+        return f"checked {files} {noun}: no problems found{notes}", "bold green"
     found = f"{plural(errors, 'error')} and {plural(warnings, 'warning')}"
-    return f"checked {files} {noun}: {found}", "bold red" if errors else "bold yellow"
+    return f"checked {files} {noun}: {found}{notes}", "bold red" if errors else "bold yellow"

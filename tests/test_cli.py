@@ -151,6 +151,10 @@ def test_leader_thesis_verifies_the_thesis_leaders_plan_and_shows_its_limits(
     assert {d["severity"] for d in found} == {"info"}
     lines = GOOD.read_text("utf-8").splitlines()
     assert {lines[d["line"] - 1] for d in found} <= {"move 2 -90", "move 4 90"}
+    # the people's summary says that something was noted
+    code, out, _ = run(["check", "--leader", "thesis", str(GOOD)], capsys)
+    summary = f"checked 1 file: no problems found ({len(found)} notes above)"
+    assert code == 0 and out.strip().splitlines()[-1] == summary
     # errors still decide the exit code
     code, out, _ = run(["check", "--leader", "thesis", "--format", "short", str(TYPO)], capsys)
     assert code == 1 and "error[P101]" in out and "V301" not in out
