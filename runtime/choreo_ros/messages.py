@@ -13,7 +13,7 @@ import math
 from typing import Any, Dict, List, Optional, Sequence
 
 from choreo_runtime.robot import OPERATOR_COMMANDS, OperatorCommand, RobotState
-from choreo_runtime.sync import Echo, SyncMessage
+from choreo_runtime.sync import Echo, SyncMessage, is_protocol_version
 
 
 class MessageError(ValueError):
@@ -85,6 +85,7 @@ def sync_to_json(msg: SyncMessage) -> str:
             "proposal": msg.proposal_s,
             "refusal": msg.refusal,
             "started": msg.started,
+            "protocol": msg.protocol,
         }
     )
 
@@ -111,6 +112,14 @@ def sync_from_json(text: str) -> SyncMessage:
     started = obj.get("started", False)
     if not isinstance(started, bool):
         raise MessageError("{}: 'started' must be true or false, got {!r}".format(what, started))
+    # Absent from the messages of runtimes from before the field: protocol version 1.
+    protocol = obj.get("protocol")
+    if protocol is None:
+        protocol = 1
+    if not is_protocol_version(protocol):
+        raise MessageError(
+            "{}: 'protocol' must be a version number >= 1, got {!r}".format(what, protocol)
+        )
     sender = _text(obj, "sender", what)
     sent_at = _number(obj, "sent_at", what)
     digest = _text(obj, "digest", what)
@@ -123,6 +132,7 @@ def sync_from_json(text: str) -> SyncMessage:
         _number(obj, "proposal", what, optional=True),
         _text(obj, "refusal", what, optional=True),
         started,
+        protocol,
     )
 
 

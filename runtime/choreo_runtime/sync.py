@@ -1,5 +1,5 @@
 """Network test and start synchronisation (thesis ch. 3, figs. 3.2–3.3), with agreement on the
-plan digest and a clock check, as a message-driven state machine.
+plan digest and the runtime protocol and a clock check, as a message-driven state machine.
 
 Every robot broadcasts one `SyncMessage` at 10 Hz (the thesis's /sync topic) and feeds every
 message it receives, with its arrival time, to `StartSync.on_message`. Nothing here reads a
@@ -17,7 +17,16 @@ The protocol, per robot:
    odd one out (the minority once enough robots are heard; both sides while it is a tie).
    Because every robot must hear every other before it can start, a single differing plan
    stops every robot, even with no refusal message getting through.
-3. **Clock check.** An echo gives an NTP-style sample of the peer's clock offset: with t1 our
+3. **Runtime protocol.** Every message also carries the sender's `PROTOCOL_VERSION` (on the
+   wire, a message without one is version 1: a runtime from before the field existed). A
+   robot that hears a version different from its own refuses exactly as for a digest, naming
+   the odd one(s) out and their versions. A robot running an older runtime cannot check this
+   itself, but it never starts either: the others refuse, so they never propose, and it hears
+   their refusal and passes it on. One reason is given, the first that applies, in this order:
+   plan digest, then protocol, then clocks. A robot that was not updated usually carries an
+   old plan too, and a new plan is the first thing to copy to it; a clock problem says
+   nothing about the software and is reported once the robots agree on what to run.
+4. **Clock check.** An echo gives an NTP-style sample of the peer's clock offset: with t1 our
    send time, t2 the peer's receive time, t3 the peer's send time and t4 our receive time,
    offset = ((t2 − t1) + (t3 − t4)) / 2 and round trip = (t4 − t1) − (t3 − t2); the estimate
    is the sample with the smallest round trip seen, and its uncertainty half that round trip.
@@ -25,10 +34,10 @@ The protocol, per robot:
    by itself a reason to refuse. The robot to blame: if a robot is in violation with more than
    half of its peers, it is its own clock that is off; otherwise the peers in violation (with
    two robots, both are named: nobody can tell which clock is wrong).
-4. **Proposal.** Once the network test is done, at least `min_clock_samples` samples exist for
+5. **Proposal.** Once the network test is done, at least `min_clock_samples` samples exist for
    every peer, nothing is wrong and the caller has no hold on the start (no pose or LIDAR yet),
    the robot proposes "now + 4 s" and repeats that one value in all its messages.
-5. **Agreement.** The start instant is the latest of all proposals — it does not depend on the
+6. **Agreement.** The start instant is the latest of all proposals — it does not depend on the
    order in which messages arrive. A robot starts at its first `poll` at or after it, unless by
    then it has heard a refusal. A refusing robot keeps broadcasting its reason, so the others
    refuse too and say why. A started robot keeps broadcasting (its echoes and proposal may
@@ -39,9 +48,29 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Dict, List, Optional, Sequence, Set, Tuple
+from typing import Callable, Dict, List, Mapping, Optional, Sequence, Set, Tuple, TypeVar
 
 from .geometry import RuntimeInputError, check_time
+
+PROTOCOL_VERSION = 2
+"""The version of what the robots of a formation expect of each other at run time; robots
+whose versions differ refuse to start. Raise it whenever a runtime's behaviour towards its
+teammates changes so that an older one would do the wrong thing next to it.
+
+1. The start synchronisation: network test, plan digest, clock check (a message without a
+   ``protocol`` field is version 1).
+2. The formation hold (the state broadcast's ``hold_from`` / ``resume_at``: every robot
+   freezes its plan clock while one stops) and teammates placed by their pose broadcasts
+   (``plan_pose`` at ``pose_t``). A version-1 robot ignores holds: it would drive on while
+   the others wait.
+"""
+
+_V = TypeVar("_V")
+
+
+def is_protocol_version(value: object) -> bool:
+    """Whether `value` can be a `SyncMessage.protocol`: a whole number >= 1."""
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 1
 
 
 @dataclass(frozen=True)
@@ -69,6 +98,8 @@ class SyncMessage:
     started: bool = False
     """The sender has started: once every robot has heard that from every other, the
     broadcasts stop."""
+    protocol: int = PROTOCOL_VERSION
+    """The sender's runtime protocol version (`PROTOCOL_VERSION` of its runtime)."""
 
 
 @dataclass(frozen=True)
@@ -148,6 +179,7 @@ class StartSync:
         self.unknown_senders: List[str] = []
         self._last_from: Dict[str, Tuple[float, float]] = {}  # peer -> (its sent_at, arrival)
         self._digests: Dict[str, str] = {}
+        self._protocols: Dict[str, int] = {}
         self._proposals: Dict[str, float] = {}
         self._peer_refusals: Dict[str, str] = {}
         self._best: Dict[str, Tuple[float, float]] = {}  # peer -> (round trip, offset)
@@ -156,8 +188,8 @@ class StartSync:
         self._late_refusal: Optional[str] = None
         self._last_broadcast_s: Optional[float] = None
         self._peers_started: Set[str] = set()
-        # The verdict (culprits, text) from digests and clocks, recomputed only after a change:
-        # a large fleet delivers many messages per step and most change nothing.
+        # The verdict (culprits, text) from digests, protocols and clocks, recomputed only
+        # after a change: a large fleet delivers many messages per step and most change nothing.
         self._verdict: Optional[Tuple[Tuple[str, ...], str]] = None
         self._verdict_stale = False
         self.hold_reason: Optional[str] = None
@@ -180,6 +212,11 @@ class StartSync:
                 self.unknown_senders.append(sender)
             return
         sent = check_time("sync message sent_at_s", msg.sent_at_s)
+        protocol = msg.protocol
+        if not is_protocol_version(protocol):
+            raise RuntimeInputError(
+                "sync message protocol must be a version number >= 1, got {!r}".format(protocol)
+            )
         previous = self._last_from.get(sender)
         if previous is None or sent > previous[0]:
             self._last_from[sender] = (sent, t_s)  # echoed in our next broadcast
@@ -189,6 +226,9 @@ class StartSync:
             return  # our echoes still help the others; nothing else can change our course
         if self._digests.get(sender) != msg.digest:
             self._digests[sender] = msg.digest
+            self._verdict_stale = True
+        if self._protocols.get(sender) != protocol:
+            self._protocols[sender] = protocol
             self._verdict_stale = True
         if msg.proposal_s is not None and sender not in self._proposals:
             self._proposals[sender] = check_time("sync proposal", msg.proposal_s)
@@ -243,6 +283,7 @@ class StartSync:
             self.proposal_s,
             self.refusal,
             self.phase == SyncPhase.STARTED,
+            PROTOCOL_VERSION,
         )
 
     # --- state ----------------------------------------------------------------------------
@@ -305,13 +346,16 @@ class StartSync:
 
     def _current_verdict(self) -> Optional[Tuple[Tuple[str, ...], str]]:
         if self._verdict_stale:
-            self._verdict = self._digest_problem() or self._clock_problem()
+            self._verdict = (
+                self._digest_problem() or self._protocol_problem() or self._clock_problem()
+            )
             self._verdict_stale = False
         return self._verdict
 
     @property
     def culprits(self) -> Tuple[str, ...]:
-        """The robots named as the cause of a refusal (digest first, then clocks); () if none."""
+        """The robots named as the cause of a refusal (digest first, then protocol, then
+        clocks); () if none."""
         verdict = self._current_verdict()
         return verdict[0] if verdict is not None else ()
 
@@ -334,9 +378,33 @@ class StartSync:
         return None
 
     def _digest_problem(self) -> Optional[Tuple[Tuple[str, ...], str]]:
-        known = dict(self._digests)
-        known[self.role] = self.digest
-        groups: Dict[str, List[str]] = {}
+        return self._disagreement(
+            "plan digest mismatch", "plan", self._digests, self.digest, _short
+        )
+
+    def _protocol_problem(self) -> Optional[Tuple[Tuple[str, ...], str]]:
+        return self._disagreement(
+            "runtime protocol mismatch",
+            "runtime",
+            self._protocols,
+            PROTOCOL_VERSION,
+            "protocol {}".format,
+        )
+
+    def _disagreement(
+        self,
+        title: str,
+        thing: str,
+        heard: Mapping[str, _V],
+        own: _V,
+        show: Callable[[_V], str],
+    ) -> Optional[Tuple[Tuple[str, ...], str]]:
+        """(culprits, text) if the robots heard so far do not all have the same value (their
+        digest, their protocol): the minority once there is one, else everyone who differs
+        from us and ourselves."""
+        known: Dict[str, _V] = dict(heard)
+        known[self.role] = own
+        groups: Dict[_V, List[str]] = {}
         for role in self.roles:
             if role in known:
                 groups.setdefault(known[role], []).append(role)
@@ -344,24 +412,26 @@ class StartSync:
             return None
         sizes = sorted((len(members) for members in groups.values()), reverse=True)
         if sizes[0] > sizes[1]:
-            majority = max(groups, key=lambda d: len(groups[d]))
+            majority = max(groups, key=lambda v: len(groups[v]))
             odd = tuple(r for r in self.roles if r in known and known[r] != majority)
-            odd_digests = sorted({known[r] for r in odd})
-            text = "plan digest mismatch: {} {} a different plan ({}) than {} ({})".format(
+            odd_values = sorted({show(known[r]) for r in odd})
+            text = "{}: {} {} a different {} ({}) than {} ({})".format(
+                title,
                 ", ".join(odd),
                 "runs" if len(odd) == 1 else "run",
-                ", ".join(_short(d) for d in odd_digests),
+                thing,
+                ", ".join(odd_values),
                 ", ".join(groups[majority]),
-                _short(majority),
+                show(majority),
             )
             return odd, text
         parts = [
-            "{} {}".format(", ".join(members), _short(d))
-            for d, members in sorted(groups.items(), key=lambda kv: kv[1])
+            "{} {}".format(", ".join(members), show(v))
+            for v, members in sorted(groups.items(), key=lambda kv: kv[1])
         ]
-        odd = tuple(r for r in self.roles if r in known and known[r] != self.digest)
+        odd = tuple(r for r in self.roles if r in known and known[r] != own)
         culprits = tuple(sorted(set(odd) | {self.role}))
-        return culprits, "plan digest mismatch, robots disagree: {}".format("; ".join(parts))
+        return culprits, "{}, robots disagree: {}".format(title, "; ".join(parts))
 
     def _clock_problem(self) -> Optional[Tuple[Tuple[str, ...], str]]:
         limit = self.config.clock_tolerance_s

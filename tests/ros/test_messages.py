@@ -4,6 +4,7 @@ malformed message is refused with a reason instead of crashing a node."""
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import pytest
 from choreo_ros.messages import (
@@ -16,7 +17,7 @@ from choreo_ros.messages import (
     sync_to_json,
 )
 from choreo_runtime.robot import OperatorCommand, RobotState
-from choreo_runtime.sync import Echo, SyncMessage
+from choreo_runtime.sync import PROTOCOL_VERSION, Echo, StartSync, SyncMessage, SyncPhase
 
 
 def test_a_sync_message_round_trips_exactly():
@@ -32,6 +33,36 @@ def test_a_sync_message_round_trips_exactly():
     assert sync_from_json(sync_to_json(msg)) == msg
     refusing = SyncMessage("R2", 3.0, "sha256:00", (), None, "R2 refuses to start: stopped", True)
     assert sync_from_json(sync_to_json(refusing)) == refusing
+    assert json.loads(sync_to_json(msg))["protocol"] == PROTOCOL_VERSION
+    later = dataclasses.replace(msg, protocol=PROTOCOL_VERSION + 1)
+    assert sync_from_json(sync_to_json(later)) == later
+
+
+# A /sync message exactly as a runtime from before the protocol field sent it.
+OLD_SYNC = (
+    '{"sender":"R3","sent_at":12.5,"digest":"sha256:' + "a" * 64 + '",'
+    '"echoes":[["R1",12.41,12.43]],"proposal":null,"refusal":null,"started":false}'
+)
+
+
+def test_a_sync_message_without_a_protocol_is_version_1():
+    old = sync_from_json(OLD_SYNC)
+    assert old.protocol == 1 and old.sender == "R3" and old.echoes == (Echo("R1", 12.41, 12.43),)
+    assert sync_from_json(OLD_SYNC[:-1] + ',"protocol":null}').protocol == 1
+
+
+def test_a_robot_hearing_an_old_runtime_refuses_naming_it_and_its_version():
+    sync = StartSync("R1", ["R1", "R2", "R3"], "sha256:" + "a" * 64)
+    sync.poll(12.4)
+    current = SyncMessage("R2", 12.45, "sha256:" + "a" * 64)
+    sync.on_message(12.46, sync_from_json(sync_to_json(current)))
+    assert sync.refusal is None
+    sync.on_message(12.51, sync_from_json(OLD_SYNC))
+    assert sync.phase == SyncPhase.REFUSED and sync.culprits == ("R3",)
+    assert sync.refusal == (
+        "runtime protocol mismatch: R3 runs a different runtime (protocol 1) than R1, R2 "
+        f"(protocol {PROTOCOL_VERSION})"
+    )
 
 
 def test_a_state_round_trips_exactly():
@@ -78,6 +109,10 @@ def test_a_state_of_a_runtime_without_the_formation_hold_holds_nothing():
         ('{"sender": "R1", "sent_at": 1, "digest": "d", "echoes": [["R2", 1]]}', "an echo must be"),
         ('{"sender": "R1", "sent_at": 1, "digest": "d", "started": 1}', "'started' must be true"),
         ('{"sender": "R1", "sent_at": 1e999, "digest": "d"}', "must be finite"),
+        ('{"sender": "R1", "sent_at": 1, "digest": "d", "protocol": "2"}', "'protocol' must be"),
+        ('{"sender": "R1", "sent_at": 1, "digest": "d", "protocol": 2.5}', "'protocol' must be"),
+        ('{"sender": "R1", "sent_at": 1, "digest": "d", "protocol": 0}', "'protocol' must be"),
+        ('{"sender": "R1", "sent_at": 1, "digest": "d", "protocol": true}', "'protocol' must be"),
     ],
 )
 def test_malformed_sync_messages_are_refused_with_the_reason(text, message):

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import random
 from dataclasses import dataclass, field
 
 import pytest
-from choreo_runtime.sync import Echo, StartSync, SyncMessage, SyncPhase
+from choreo_runtime.geometry import RuntimeInputError
+from choreo_runtime.sync import PROTOCOL_VERSION, Echo, StartSync, SyncMessage, SyncPhase
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -38,6 +40,9 @@ class Network:
     dup: float
     seed: int
     nodes: dict[str, Node] = field(default_factory=dict)
+    old_runtimes: set[str] = field(default_factory=set)
+    """Robots running a version-1 runtime: their messages carry no protocol (version 1 on
+    decoding), and they cannot read the others' (so they never see a difference)."""
     queue: list[tuple[float, int, str, object]] = field(default_factory=list)
     _seq: int = 0
 
@@ -53,6 +58,8 @@ class Network:
         self.push(node.boot_s + phase_s, "poll", node.role)
 
     def broadcast(self, t: float, msg: SyncMessage) -> None:
+        if msg.sender in self.old_runtimes:
+            msg = dataclasses.replace(msg, protocol=1)
         for role in self.nodes:
             if role == msg.sender:
                 continue
@@ -76,13 +83,17 @@ class Network:
             else:
                 role, msg = data  # type: ignore[misc]
                 node = self.nodes[role]
+                if role in self.old_runtimes:
+                    msg = dataclasses.replace(msg, protocol=PROTOCOL_VERSION)
                 if t >= node.boot_s:  # nobody listens before the program runs
                     node.sync.on_message(node.local(t), msg)
 
 
-def fleet(n, loss, max_delay, dup, seed, boots=None, digests=None, offsets=None, phases=None):
+def fleet(
+    n, loss, max_delay, dup, seed, boots=None, digests=None, offsets=None, phases=None, old=()
+):
     roles = [f"R{i + 1}" for i in range(n)]
-    net = Network(loss, max_delay, dup, seed)
+    net = Network(loss, max_delay, dup, seed, old_runtimes=set(old))
     for i, role in enumerate(roles):
         digest = (digests or {}).get(role, DIGEST)
         node = Node(
@@ -169,6 +180,63 @@ def test_with_two_robots_a_digest_mismatch_names_both():
         sync = net.nodes[r].sync
         assert sync.phase == SyncPhase.REFUSED and sync.culprits == ("R1", "R2")
         assert "R1" in sync.refusal and "R2" in sync.refusal
+
+
+@settings(max_examples=20, deadline=None)
+@given(n=st.integers(3, 4), odd=st.integers(0, 3), **networks)
+def test_an_old_runtime_stops_everyone_naming_the_robot(n, odd, loss, max_delay, dup, seed):
+    # A robot whose runtime predates the formation hold would drive on through a hold.
+    odd_role = f"R{odd % n + 1}"
+    net, roles = fleet(n, loss, max_delay, dup, seed, old={odd_role})
+    net.run(30.0)
+    others = ", ".join(r for r in roles if r != odd_role)
+    reason = (
+        f"runtime protocol mismatch: {odd_role} runs a different runtime (protocol 1) "
+        f"than {others} (protocol {PROTOCOL_VERSION})"
+    )
+    for r in roles:
+        sync = net.nodes[r].sync
+        assert net.nodes[r].started_at_s is None and sync.start_s is None
+        assert sync.phase == SyncPhase.REFUSED and sync.refusal == reason, (r, sync.refusal)
+        # The old robot cannot tell by itself: it refuses because the others told it why.
+        assert sync.culprits == (() if r == odd_role else (odd_role,))
+
+
+def test_with_two_robots_a_protocol_mismatch_names_both_with_their_versions():
+    net, _ = fleet(2, 0.0, 0.05, 0.0, 1, old={"R2"})
+    net.run(10.0)
+    sync = net.nodes["R1"].sync
+    assert sync.phase == SyncPhase.REFUSED and sync.culprits == ("R1", "R2")
+    assert sync.refusal == (
+        f"runtime protocol mismatch, robots disagree: R1 protocol {PROTOCOL_VERSION}; R2 protocol 1"
+    )
+    assert net.nodes["R2"].sync.phase == SyncPhase.REFUSED
+    assert net.nodes["R2"].sync.refusal == sync.refusal
+
+
+@pytest.mark.parametrize(
+    ("digests", "old", "reason"),
+    [
+        ({"R3": OTHER_DIGEST}, {"R3"}, "plan digest mismatch: R3 runs a different plan"),
+        ({}, {"R3"}, "runtime protocol mismatch: R3 runs a different runtime"),
+        ({}, set(), "clock check failed: R3's clock"),
+    ],
+)
+def test_digest_is_named_before_protocol_and_protocol_before_clocks(digests, old, reason):
+    # R3's clock is 200 ms off in every case. (An old R3 itself, which cannot see protocols,
+    # names its clock: it refuses before it hears why the others do.)
+    net, _ = fleet(3, 0.0, 0.005, 0.0, 1, digests=digests, offsets={"R3": 0.2}, old=old)
+    net.run(10.0)
+    for r in ("R1", "R2"):
+        assert net.nodes[r].sync.refusal.startswith(reason), (r, net.nodes[r].sync.refusal)
+
+
+def test_a_message_with_no_protocol_version_is_refused_as_input():
+    sync = StartSync("R1", ["R1", "R2"], DIGEST)
+    for bad in (0, True, 2.0, "2"):
+        with pytest.raises(RuntimeInputError, match="protocol must be a version number"):
+            sync.on_message(0.0, SyncMessage("R2", 0.0, DIGEST, protocol=bad))  # type: ignore[arg-type]
+    assert sync.refusal is None
 
 
 @settings(max_examples=20, deadline=None)
