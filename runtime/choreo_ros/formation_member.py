@@ -41,7 +41,7 @@ from choreo_runtime.geometry import RuntimeInputError
 from choreo_runtime.plan import Plan, PlanError, load_plan
 from choreo_runtime.robot import Mode, RobotRuntime, RuntimeConfig, StepOutput
 from choreo_runtime.safety import ObstacleReport, SafetyConfig, SafetyState
-from choreo_runtime.sync import SyncPhase
+from choreo_runtime.sync import PROTOCOL_VERSION, SyncPhase
 from geometry_msgs.msg import Twist
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Bool, String
@@ -433,6 +433,7 @@ def main(argv: Optional[List[str]] = None) -> None:
             "model": spec.model,
             "plan": os.path.abspath(plan_path),
             "plan_digest": plan.digest,
+            "protocol": PROTOCOL_VERSION,
             "plan_duration_s": plan.duration,
             "controller": controller,
             "plan_origin": None if origin is None else list(origin),

@@ -1,8 +1,9 @@
 """The `network_test` node: the thesis's pre-flight check, run instead of `formation_member`.
 
 It runs the first part of the start synchronisation alone — every robot hears every other and
-back (thesis fig. 3.2), all carry the same plan digest, their clocks agree within 20 ms — and
-publishes `all_ready` (latched) once they do, with each teammate's clock offset in the log.
+back (thesis fig. 3.2), all carry the same plan digest and runtime protocol version, their
+clocks agree within 20 ms — and publishes `all_ready` (latched) once they do, with each
+teammate's clock offset in the log.
 It never proposes a start, so nothing moves. `formation_member` runs the same test itself
 before every start (and publishes `all_ready` too); this node is for checking the network and
 the clocks before the robots are placed, e.g. `formation.launch check:=network`. It speaks on
