@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any, TextIO
 
 from choreolang import __version__
@@ -110,12 +110,20 @@ def _read(path: str) -> bytes | None:
 
 def _check_one(name: str, data: bytes, **options: Any) -> CheckResult:
     """Check one file; an exception inside choreo becomes an E001 diagnostic, not a traceback."""
+    from choreolang.pipeline import check_bytes
+
+    return guarded(name, data, lambda: check_bytes(name, data, **options))
+
+
+def guarded(name: str, data: bytes, run: Callable[[], CheckResult]) -> CheckResult:
+    """`run()`, or, when it raises, the file's one E001 diagnostic (the one catch-all of the
+    commands that read scenarios: never a traceback; CHOREO_DEBUG=1 re-raises)."""
     from choreolang import codes
-    from choreolang.pipeline import CheckResult, check_bytes, decode
+    from choreolang.pipeline import CheckResult, decode
     from choreolang.source import Span
 
     try:
-        return check_bytes(name, data, **options)
+        return run()
     except Exception as error:  # report, never crash: this is the one catch-all
         if os.environ.get("CHOREO_DEBUG"):
             raise

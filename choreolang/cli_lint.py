@@ -7,7 +7,6 @@ configuration or internal errors.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from collections.abc import Mapping
 from pathlib import Path
@@ -127,20 +126,7 @@ def _lint_one(
     name: str, data: bytes, models: Mapping[str, RobotModel] | None, selection: Selection
 ) -> CheckResult:
     """Lint one file; an exception inside choreo becomes an E001 diagnostic, not a traceback."""
-    from choreolang import codes
+    from choreolang.cli import guarded
     from choreolang.lint import lint_bytes
-    from choreolang.pipeline import CheckResult, decode
-    from choreolang.source import Span
 
-    try:
-        return lint_bytes(name, data, models, selection)
-    except Exception as error:  # report, never crash
-        if os.environ.get("CHOREO_DEBUG"):
-            raise
-        source, _ = decode(name, data)
-        diagnostic = codes.INTERNAL_ERROR.at(
-            Span(0, 0),
-            f"internal error: {type(error).__name__}: {error}",
-            hint="this is a bug in choreo; set CHOREO_DEBUG=1 for the traceback and report it",
-        )
-        return CheckResult(source, None, (diagnostic,))
+    return guarded(name, data, lambda: lint_bytes(name, data, models, selection))
