@@ -31,6 +31,18 @@ class RobotModel:
         """Half the footprint's diagonal: the circle the robot sweeps turning on the spot."""
         return math.hypot(self.length_m, self.width_m) / 2
 
+    def plan_entry(self) -> dict[str, float | str]:
+        """The robot's entry in a plan's `robots` (docs/plan-format.md), without its `start`."""
+        return {
+            "model": self.name,
+            "length": self.length_m,
+            "width": self.width_m,
+            "v_max": self.v_max_m_s,
+            "w_max": self.w_max_rad_s,
+            "a_max": self.a_max_m_s2,
+            "alpha_max": self.alpha_max_rad_s2,
+        }
+
 
 CATALOGUE: dict[str, RobotModel] = {
     m.name: m

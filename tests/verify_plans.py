@@ -30,16 +30,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 def robot(model: str) -> dict:
     """The plan's robot entry for a catalogue model."""
-    m = CATALOGUE[model]
-    return {
-        "model": m.name,
-        "length": m.length_m,
-        "width": m.width_m,
-        "v_max": m.v_max_m_s,
-        "w_max": m.w_max_rad_s,
-        "a_max": m.a_max_m_s2,
-        "alpha_max": m.alpha_max_rad_s2,
-    }
+    return CATALOGUE[model].plan_entry()
 
 
 @dataclass(frozen=True)

@@ -303,19 +303,10 @@ class Assembler:
             raise self._fail(self.program.robots.span, "the scenario has no formation line")
         for unit in self.show.units:
             self._unit(unit)
-        robots = {}
-        for role in self.roles:
-            m = self.models[role]
-            robots[role] = {
-                "model": m.name,
-                "length": m.length_m,
-                "width": m.width_m,
-                "v_max": m.v_max_m_s,
-                "w_max": m.w_max_rad_s,
-                "a_max": m.a_max_m_s2,
-                "alpha_max": m.alpha_max_rad_s2,
-                "start": self.starts[role],
-            }
+        robots = {
+            role: {**self.models[role].plan_entry(), "start": self.starts[role]}
+            for role in self.roles
+        }
         return self._content(robots, self.end_s)
 
     def _content(self, robots: dict[str, Any], duration: float) -> dict[str, Any]:
