@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from choreo_runtime.plan import load_plan
+from choreo_runtime.plan import Plan, load_plan
 
 from choreolang.sim import ActuatorConfig, SimConfig, simulate
 from choreolang.world import load_world
@@ -27,7 +27,11 @@ GOLDEN_RUNS = TESTS / "golden" / "sim" / "runs.json"
 
 LAG_AND_NOISE = SimConfig(actuators=ActuatorConfig(lag_s=0.3, noise=True))
 
-# name → (golden plan, world, controller, seed, config)
+GRID_16 = "grid-of-16"
+"""A 4 × 4 grid driving an S, compiled here (`grid_16_plan`): many teammates, most of them
+beyond each robot's crop square — what the fleet benchmark stresses."""
+
+# name → (golden plan, world ("": the open floor), controller, seed, config)
 RUNS: dict[str, tuple[str, str, str, int, SimConfig | None]] = {
     "6.3-in-the-wide-hall": ("thesis-6.3", "sim-thesis-6.3-wide.toml", "tracking", 1, None),
     "7.1-box-on-path": ("thesis-7.1", "sim-box-on-path.toml", "tracking", 1, None),
@@ -41,6 +45,8 @@ RUNS: dict[str, tuple[str, str, str, int, SimConfig | None]] = {
         3,
         LAG_AND_NOISE,
     ),
+    "six-split-merge-open-floor": ("six-split-merge", "", "tracking", 4, None),
+    "grid-of-16-open-floor": (GRID_16, "", "tracking", 5, None),
 }
 
 
@@ -57,10 +63,31 @@ def trace_digest(arrays: dict[str, Any]) -> str:
     return h.hexdigest()
 
 
+def grid_16_plan() -> Plan:
+    from choreolang.compiler import compile_program
+    from choreolang.pipeline import check_bytes
+    from choreolang.timeline import build
+
+    rows = ";".join(",".join(f"R{4 * r + c + 1}" for c in range(4)) for r in range(4))
+    text = (
+        "robots " + " ".join(f"R{i}" for i in range(1, 17)) + "\n"
+        f"grid {rows} 2.6 1.6\nmove 4 0\nmove 6 20\nmove 4 -20\n"
+    )
+    checked = check_bytes("grid-of-16.choreo", text.encode())
+    assert checked.program is not None and not any(d.is_error for d in checked.diagnostics)
+    show, _ = build(checked.program)
+    result = compile_program(checked.source, checked.program, show)
+    assert result.plan is not None
+    return load_plan(result.plan)
+
+
 def summary(name: str) -> dict[str, Any]:
     plan_name, world_name, controller, seed, config = RUNS[name]
-    plan = load_plan(json.loads((TESTS / "golden" / f"{plan_name}.plan.json").read_text()))
-    world = load_world(WORLDS / world_name)
+    if plan_name == GRID_16:
+        plan = grid_16_plan()
+    else:
+        plan = load_plan(json.loads((TESTS / "golden" / f"{plan_name}.plan.json").read_text()))
+    world = load_world(WORLDS / world_name) if world_name else None
     result = simulate(plan, world, controller=controller, seed=seed, config=config)
     metrics = dict(result.metrics)
     for key in ("wall_time_s", "speedup"):
