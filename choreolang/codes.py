@@ -843,6 +843,26 @@ HITS_OBSTACLE = _register(
     _PAIR + "row R1,R2 0 1.2\nmove 6 0\n",
     _PAIR + "row R1,R2 0 1.2\nmove 2 0\n",
 )
+STOPS_FOR_OBSTACLE = _register(
+    "V203",
+    "stops-for-obstacle",
+    _E,
+    "A wall or an obstacle comes into a moving robot's stop lane: the robot would stop there "
+    "and hold the formation for good.",
+    "The robots stop for anything in their stop lanes (docs/runtime.md): as wide as the robot "
+    "plus 0.15 m on each side, reaching 0.55 m beyond the bumper at standstill and farther "
+    "with speed, bent along the path ahead. A stopped robot holds the whole formation until "
+    "its way is clear, and a wall or a standing obstacle never clears, so a plan whose "
+    "footprints keep the margin can still freeze: a corner that ends just in front of a wall, "
+    "a straight that drives up to an obstacle. With a world file the verifier runs the "
+    "robots' own stop rule along every slot (the robot on its slot, the runtime's default "
+    "safety settings, 6 cm of slack for the robot's tracking error) and reports the first "
+    "moment of each stop. Stops during a V201 or V202 of the same robot and shape are not "
+    "reported again. (The examples assume a world with a box 0.6 m wide, 4.0 to 4.4 m ahead "
+    "of the formation's start, on its path.)",
+    _PAIR + "row R1,R2 0 1.2\nmove 3.2 0\n",
+    _PAIR + "row R1,R2 0 1.2\nmove 2 0\n",
+)
 EXCEEDS_LIMITS = _register(
     "V301",
     "exceeds-limits",

@@ -546,3 +546,21 @@ def test_random_scenarios_compile_within_limits_or_say_why(seed: int) -> None:
                     role,
                     peaks,
                 )
+
+
+@pytest.mark.parametrize("length_m", ["0.0001", "0.001", "0.0015", "0.01"])
+def test_a_movement_shorter_than_a_grid_cell_compiles_and_ends_where_written(
+    length_m: str,
+) -> None:
+    # It starts and ends at rest: with only its two end nodes the profile had an infinite
+    # duration (an OverflowError, E001, before).
+    plan = plan_of(f"robots R1 R2\nrow R1,R2 0 1.2\nmove {length_m} 0\n")
+    assert math.isfinite(plan.duration) and plan.duration > 0.0
+    start = plan.slot_states("R1", np.array([0.0]))[0]
+    end = plan.slot_states("R1", np.array([plan.duration]))[0]
+    assert end[0] - start[0] == pytest.approx(float(length_m), abs=1e-9)
+
+
+def test_a_movement_of_ten_nanometres_is_a_diagnostic_not_a_crash() -> None:
+    result = compile_text("t.choreo", "robots R1 R2\nrow R1,R2 0 1.2\nmove 0.00000001 0\n")
+    assert result.diagnostics and "E001" not in {d.code for d in result.diagnostics}

@@ -15,6 +15,7 @@ from choreolang.pipeline import check_bytes
 from choreolang.source import SourceFile
 from choreolang.verify import verify_plan
 from choreolang.world import load_world
+from tests.conftest import BOX_AHEAD
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -135,14 +136,6 @@ def test_cli_report_notes_a_file_that_did_not_compile(tmp_path: Path, capsys) ->
 
 # ---------------------------------------------------------------------------- the codes' examples
 
-BOX_AHEAD = """
-version = 1
-name = "box-ahead"
-[[obstacles]]
-name = "box"
-polygon = [[4.0, -0.3], [4.4, -0.3], [4.4, 0.3], [4.0, 0.3]]
-"""
-
 
 def _example_codes(code: str, text: str) -> set[str]:
     """What the verifier reports on a code's example, in the setting its explanation names."""
@@ -151,12 +144,13 @@ def _example_codes(code: str, text: str) -> set[str]:
     # V301 is reported for the thesis's leader (`choreo check --leader thesis`); the smooth one
     # is the fix
     leader = "thesis" if code == "V301" else "smooth"
-    world = {"V201": load_world("thesis-room"), "V202": parse_world(BOX_AHEAD)}.get(code)
+    box = parse_world(BOX_AHEAD)
+    world = {"V201": load_world("thesis-room"), "V202": box, "V203": box}.get(code)
     result = check_bytes("example.choreo", text.encode(), world=world, leader=leader)
     return {d.code for d in result.diagnostics}
 
 
-@pytest.mark.parametrize("code", ["V101", "V201", "V202", "V301"])
+@pytest.mark.parametrize("code", ["V101", "V201", "V202", "V203", "V301"])
 def test_each_verifier_code_example_fails_and_its_fix_passes(code: str) -> None:
     from choreolang import codes
 

@@ -350,6 +350,10 @@ def _grid(
             continue
         keep.append(k)
     out: Array = grid[keep]
+    if len(out) == 2 and lam1 > lam0:
+        # A movement shorter than a grid step (or than two cells): it starts and ends at
+        # rest, which one cell of constant acceleration cannot do — it needs a node between.
+        out = np.array([lam0, 0.5 * (lam0 + lam1), lam1])
     return out
 
 

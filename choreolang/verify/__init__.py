@@ -6,6 +6,8 @@
   `margin_m` apart, continuous in time (`clearance`, `continuous`, `broadphase`);
 * with a world (`choreolang.world`), every footprint inside the room and clear of every
   obstacle while it is present (`arena`);
+* with a world, every stop the robots' own safety would make for a wall or an obstacle in
+  its stop lane (`lanes`: a stop holds the formation, and a wall never clears);
 * every robot's peak speed, turn rate and accelerations against its limits (`feasibility`).
 
 Findings become diagnostics pointing at the instructions behind them (`diagnose`), and the
@@ -36,11 +38,13 @@ from choreolang.verify.diagnose import (
     Instructions,
     arena_diagnostic,
     conflict_diagnostic,
+    lane_stop_diagnostic,
     limit_diagnostic,
     more_note,
 )
 from choreolang.verify.feasibility import QUANTITIES, Peak, RobotFeasibility, feasibility
 from choreolang.verify.footprint import Array
+from choreolang.verify.lanes import LaneStop, predict_lane_stops
 from choreolang.verify.samples import sample_fleet, time_grid
 from choreolang.world import World
 
@@ -53,6 +57,7 @@ __all__ = [
     "ArenaViolation",
     "ClearanceSeries",
     "Conflict",
+    "LaneStop",
     "Peak",
     "RobotFeasibility",
     "VerifyError",
@@ -152,6 +157,9 @@ class VerifyResult:
     world: World | None
     stats: VerifyStats
     plan: Plan
+    lane_stops: tuple[LaneStop, ...] = ()
+    """Stops the robots' safety would make for walls and obstacles (those during an arena
+    violation of the same robot and shape are left out: that is reported already)."""
 
     @property
     def has_errors(self) -> bool:
@@ -224,6 +232,7 @@ def verify_plan(
     conflicts.sort(key=lambda c: (c.t_start_s, c.robot_a, c.robot_b))
 
     violations: list[ArenaViolation] = []
+    lane_stops: list[LaneStop] = []
     if world is not None and (world.room is not None or world.obstacles):
         boxes = window_boxes(fleet, SAMPLES_PER_WINDOW)
         found = check_arena(fleet, world, boxes, margin_m, TOLERANCE_M, MERGE_GAP_S)
@@ -247,10 +256,11 @@ def verify_plan(
                 )
             )
         violations.sort(key=lambda v: (v.t_start_s, v.robot, v.obstacle or ""))
+        lane_stops = _not_violating(predict_lane_stops(fleet, world, boxes), violations)
     arena_done = time.perf_counter()
 
     peaks = feasibility(fleet)
-    diagnostics = _diagnostics(instructions, conflicts, violations, peaks, margin_m)
+    diagnostics = _diagnostics(instructions, conflicts, violations, lane_stops, peaks, margin_m)
     series = ClearanceSeries(
         t_s=pairs.series_t,
         closest_m=pairs.closest_m,
@@ -280,6 +290,7 @@ def verify_plan(
         world=world,
         stats=stats,
         plan=plan,
+        lane_stops=tuple(lane_stops),
     )
 
 
@@ -301,10 +312,26 @@ def verify_stage(
     return verify_plan(plan, margin_m=margin_m, world=world, source=source, program=program)
 
 
+def _not_violating(stops: list[LaneStop], violations: list[ArenaViolation]) -> list[LaneStop]:
+    """`stops` but those during an arena violation of the same robot and shape."""
+    return [
+        stop
+        for stop in stops
+        if not any(
+            v.robot == stop.robot
+            and v.obstacle == stop.shape
+            and v.t_start_s <= stop.t_end_s + MERGE_GAP_S
+            and stop.t_start_s <= v.t_end_s + MERGE_GAP_S
+            for v in violations
+        )
+    ]
+
+
 def _diagnostics(
     instructions: Instructions,
     conflicts: list[Conflict],
     violations: list[ArenaViolation],
+    lane_stops: list[LaneStop],
     peaks: tuple[RobotFeasibility, ...],
     margin_m: float,
 ) -> list[Diagnostic]:
@@ -342,6 +369,13 @@ def _diagnostics(
         )
         if k == len(shown_v) - 1 and len(violations) > len(shown_v):
             d = _with_note(d, more_note(len(violations) - len(shown_v), "robots in the arena"))
+        out.append(d)
+
+    shown_s = lane_stops[:MAX_REPORTED]
+    for k, stop in enumerate(shown_s):
+        d = lane_stop_diagnostic(instructions, stop)
+        if k == len(shown_s) - 1 and len(lane_stops) > len(shown_s):
+            d = _with_note(d, more_note(len(lane_stops) - len(shown_s), "predicted stops"))
         out.append(d)
 
     # One info per limit and instruction, naming every robot that exceeds it there.

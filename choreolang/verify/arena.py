@@ -135,7 +135,7 @@ class ArenaOracle:
         return self.fleet.interval_max(self.accel_table, self.item_robot[items], t_a, t_b)
 
 
-def _touching(
+def touching(
     boxes: WindowBoxes, margin_m: float, shape: Shape, room_centre_out: Array | None
 ) -> Array:
     """(robots, windows) mask of boxes that come within the margin of the shape."""
@@ -184,7 +184,7 @@ def check_arena(
         if shape.kind == ROOM:
             assert shape.polygon is not None
             centre_out = ~points_in_polygon(fleet.x[:, starts], fleet.y[:, starts], shape.polygon)
-        mask = _touching(boxes, margin_m, shape, centre_out)
+        mask = touching(boxes, margin_m, shape, centre_out)
         in_time = np.zeros(len(starts), dtype=bool)
         for lo, hi in shape.presence:
             in_time |= (fleet.t[ends] >= lo - _PRESENCE_TOL_S) & (

@@ -24,6 +24,7 @@ from choreolang import codes
 from choreolang.ast import Program
 from choreolang.diagnostics import Diagnostic, Label
 from choreolang.source import SourceFile, Span
+from choreolang.verify.lanes import SLACK_M, LaneStop
 
 MAX_REPORTED = 20  # per kind; the rest are counted in a note (the report lists them all)
 
@@ -301,6 +302,39 @@ def arena_diagnostic(
     x, y = position
     notes = [f"at {_t(t_closest)} {robot} is at ({x:.2f}, {y:.2f}) in the world"]
     return code.at(instructions.span(event), message, label=label, hint=hint, notes=notes)
+
+
+def lane_stop_diagnostic(instructions: Instructions, stop: LaneStop) -> Diagnostic:
+    """V203 for one predicted stop of a robot for a wall or an obstacle."""
+    robot = stop.robot
+    event = instructions.executing(robot, stop.t_start_s)
+    what = "the wall" if stop.shape is None else f"obstacle '{stop.shape}'"
+    where = "ahead of" if stop.forward else "behind"
+    message = (
+        f"{robot} would stop for {what} at {_t(stop.t_start_s)}: it comes into {robot}'s stop "
+        f"lane {stop.ahead_m:.2f} m {where} the bumper, and at {abs(stop.speed_m_s):.2f} m/s "
+        f"{robot} stops for anything within {stop.limit_m:.2f} m "
+        f"({stop.limit_m + SLACK_M:.2f} m allowing {SLACK_M:.2f} m of tracking error)"
+    )
+    hint = (
+        f"keep {what} farther from {robot}'s path {'ahead' if stop.forward else 'behind'} (the "
+        "stop distance grows with speed), slow down there (`speed`), or move the "
+        + ("formation's start ([start] in the world file)" if stop.shape is None else "obstacle")
+    )
+    x, y, _ = stop.pose
+    notes = [
+        f"at {_t(stop.t_start_s)} {robot} is at ({x:.2f}, {y:.2f}) in the world",
+        "a robot that stops holds the whole formation until its way is clear, and a wall or an "
+        "obstacle standing still never clears (docs/runtime.md, stop lanes and the formation "
+        "hold)",
+    ]
+    return codes.STOPS_FOR_OBSTACLE.at(
+        instructions.span(event),
+        message,
+        label=f"{robot} stops during this",
+        hint=hint,
+        notes=notes,
+    )
 
 
 _QUANTITY_WORDS = {

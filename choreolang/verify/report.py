@@ -115,6 +115,20 @@ def report_data(result: VerifyResult, plan: Plan) -> dict[str, Any]:
             }
             for v in result.arena
         ],
+        "lane_stops": [
+            {
+                "robot": s.robot,
+                "obstacle": s.shape,
+                "t_start_s": s.t_start_s,
+                "t_end_s": s.t_end_s,
+                "ahead_m": s.ahead_m,
+                "limit_m": s.limit_m,
+                "speed_m_s": s.speed_m_s,
+                "forward": s.forward,
+                "pose": list(s.pose),
+            }
+            for s in result.lane_stops
+        ],
         "feasibility": [
             {
                 "role": f.role,
@@ -347,7 +361,8 @@ def _markdown(result: VerifyResult, plan: Plan) -> str:
         + ("" if result.world is None else f", world '{result.world.name}'")
         + ".",
         "",
-        f"* {len(result.conflicts)} conflict(s) between robots, {len(result.arena)} in the arena",
+        f"* {len(result.conflicts)} conflict(s) between robots, {len(result.arena)} in the arena, "
+        f"{len(result.lane_stops)} predicted stop(s) for walls and obstacles",
         "* plots: `clearance.png` (closest pair over time), `paths.png` (paths from above)",
         "",
     ]
@@ -375,6 +390,19 @@ def _markdown(result: VerifyResult, plan: Plan) -> str:
             lines.append(
                 f"| {v.robot} | {v.obstacle or 'wall'} | {v.t_start_s:.2f} | {v.t_end_s:.2f} | "
                 f"{v.closest_m:.3f} |"
+            )
+        lines.append("")
+    if result.lane_stops:
+        lines += [
+            "## Predicted stops (V203)",
+            "",
+            "| robot | wall or obstacle | from (s) | to (s) | in the lane (m) | stops below (m) |",
+            "|---|---|---|---|---|---|",
+        ]
+        for stop in result.lane_stops:
+            lines.append(
+                f"| {stop.robot} | {stop.shape or 'wall'} | {stop.t_start_s:.2f} | "
+                f"{stop.t_end_s:.2f} | {stop.ahead_m:.3f} | {stop.limit_m:.3f} |"
             )
         lines.append("")
     header = (

@@ -88,6 +88,7 @@ from .geometry import (
 )
 from .layered import LayeredScan
 from .plan import Plan
+from .plan_types import RobotSpec
 from .safety import (
     Announcer,
     ObstacleReport,
@@ -147,6 +148,12 @@ def lane_curvatures(plan: Plan, role: str, reach_m: float) -> NDArray[Any]:
     ok = (d2 > 1e-6) & (np.abs(v[:n]) >= 1e-3)
     kappa: NDArray[Any] = np.where(ok, 2.0 * side / np.where(ok, d2, 1.0), 0.0)
     return kappa
+
+
+def lane_reach_m(spec: RobotSpec, safety: SafetyMonitor) -> float:
+    """How far ahead of its centre a robot's stop lanes matter (for `lane_curvatures`): the
+    front bumper plus the release distance at the model's top speed."""
+    return 0.5 * spec.length_m + safety.limit_front(spec.v_max_m_s) + safety.config.release_margin_m
 
 
 @dataclass(frozen=True)
@@ -354,11 +361,7 @@ class RobotRuntime:
         self.safety = SafetyMonitor(
             self.spec.length_m, self.spec.width_m, self.spec.a_max_m_s2, cfg, self.spec.v_max_m_s
         )
-        self._lane_reach_m = (
-            0.5 * self.spec.length_m
-            + self.safety.limit_front(self.spec.v_max_m_s)
-            + cfg.release_margin_m
-        )
+        self._lane_reach_m = lane_reach_m(self.spec, self.safety)
         """How far ahead the stop lanes matter: the bumper plus the release distance."""
         self._lane_kappas: Optional[NDArray[Any]] = None
         """`lane_curvatures` every `LANE_STEP_S` of plan time, made on first use."""
