@@ -317,7 +317,7 @@ def lane_stop_diagnostic(instructions: Instructions, stop: LaneStop) -> Diagnost
         f"({stop.limit_m + SLACK_M:.2f} m allowing {SLACK_M:.2f} m of tracking error)"
     )
     hint = (
-        f"keep {what} farther from {robot}'s path {'ahead' if stop.forward else 'behind'} (the "
+        f"keep {robot}'s path farther from {what} {'ahead' if stop.forward else 'behind'} (the "
         "stop distance grows with speed), slow down there (`speed`), or move the "
         + ("formation's start ([start] in the world file)" if stop.shape is None else "obstacle")
     )
