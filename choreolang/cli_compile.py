@@ -90,8 +90,16 @@ def run_compile(args: argparse.Namespace) -> int:
     failed = any(d.is_error for r in reports for d in r.diagnostics)
     if failed or compiled is None or compiled.plan is None:
         return EXIT_ERRORS
-    if args.output is not None and not _write(args.output, compiled.plan):
-        return EXIT_USAGE
+    if args.output is not None:
+        if not _write(args.output, compiled.plan):
+            return EXIT_USAGE
+        if args.format == "human" and args.output != STDIN:
+            plan = compiled.plan
+            print(
+                f"wrote {args.output}: {len(plan['robots'])} robots, {plan['duration']:.1f} s, "
+                f"plan {str(plan['digest'])[:19]}…",
+                file=sys.stderr,
+            )
     if args.timeline:
         print_timeline(compiled, name, args.color, sys.stderr if to_stdout else sys.stdout)
     return EXIT_OK

@@ -18,9 +18,15 @@ GOOD = EXAMPLES / "thesis-7.1.choreo"
 def test_compile_writes_the_golden_plan(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     target = tmp_path / "plan.json"
     code, out, err = run(["compile", str(GOOD), "-o", str(target)], capsys)
-    assert (code, out, err) == (0, "", "")
     assert target.read_bytes() == (GOLDEN / "thesis-7.1.plan.json").read_bytes()
-    assert load_plan(str(target)).duration > 0
+    plan = load_plan(str(target))
+    assert plan.duration > 0
+    # stdout stays empty; one line on stderr says what was written
+    assert (code, out) == (0, "")
+    assert err == f"wrote {target}: 2 robots, {plan.duration:.1f} s, plan {plan.digest[:19]}…\n"
+    # ... but not in the machine formats
+    code, out, err = run(["compile", str(GOOD), "-o", str(target), "--format", "short"], capsys)
+    assert (code, out, err) == (0, "", "")
 
 
 def test_compile_refuses_where_check_reports_an_error(
