@@ -762,9 +762,11 @@ LARGE_TURN = _register(
     "L303",
     "large-turn",
     _W,
-    "A `move` that turns more than 180°.",
-    "`move X 270` turns three quarters round to the left, where `move X -90` turns a quarter "
-    "to the right and ends with the same heading; the long way round is rarely meant.",
+    "A `move` whose THETA is more than 180° either way: the leader turns the short way round.",
+    "THETA is taken the shorter way round, in (−180°, 180°] (docs/language.md §7.3): `move X "
+    "270` turns a quarter to the right, like `move X -90`, and `move X 720` does not turn at "
+    "all. Whoever wrote 270 most likely meant three quarters to the left, which a `move` "
+    "cannot do; write the turn the robots will make, or use `circle` for a loop.",
     _ROW2 + "move 2 0\nmove 2 270\n",
     _ROW2 + "move 2 0\nmove 2 -90\n",
 )

@@ -272,3 +272,32 @@ def test_unreadable_fleet_exits_2(capsys: pytest.CaptureFixture[str], tmp_path: 
 def test_lint_help_mentions_the_configuration(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _ = run(["lint", "--help"], capsys)
     assert code == 0 and "[tool.choreo.lint]" in out and "--fleet" in out
+
+
+@pytest.mark.parametrize(
+    "theta, says",
+    [
+        ("270", "`move 2 270` turns 90° to the right: the leader turns the short way round"),
+        ("-200", "`move 2 -200` turns 160° to the left: the leader turns the short way round"),
+        ("-540", "`move 2 -540` turns 180° to the left: the leader turns the short way round"),
+        ("720", "`move 2 720` does not turn: 720° is a whole number of turns"),
+    ],
+)
+def test_a_large_turn_says_the_turn_the_robots_make(theta: str, says: str) -> None:
+    # The compiler takes THETA in (−180°, 180°]: the message names that turn, not the written one.
+    text = f"robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0\nmove 2 {theta}\n".encode()
+    [d] = [d for d in lint_bytes("t.choreo", text).diagnostics if d.code == "L303"]
+    assert d.message == says
+    # ... and the compiled leader turns that way (its heading at the end of the short leg
+    # is not yet the nominal one after a turn of 160° or more: the sign is what counts)
+    import numpy as np
+
+    from tests.compiler_support import plan_of
+
+    plan = plan_of(text.decode())
+    heading = np.unwrap(plan.slot_states("R1", np.linspace(0.0, plan.duration, 4000))[:, 2])
+    turned = float(np.degrees(heading[-1] - heading[0]))
+    if "does not turn" in says:
+        assert abs(turned) < 1.0
+    else:
+        assert (turned > 45.0) if "left" in says else (turned < -45.0)

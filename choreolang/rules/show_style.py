@@ -30,13 +30,22 @@ def moves(context: Context) -> Iterator[Diagnostic]:
                 )
             yield codes.ZERO_LENGTH_MOVE.at(x.span, message, label="zero metres", hint=hint)
         if abs(theta.value) > LARGEST_TURN_DEG:
-            short = (theta.value + 180) % 360 - 180
-            yield codes.LARGE_TURN.at(
-                theta.span,
-                f"`move` turns {theta.text}°, more than half a turn",
-                label="the long way round",
-                hint=f"`{round(short, 6):g}` ends with the same heading, turning the short way",
-            )
+            short = -((180 - theta.value) % 360 - 180)  # in (−180, 180], as the compiler
+            turned = round(short, 6)
+            if turned == 0:
+                message = (
+                    f"`move {x.text} {theta.text}` does not turn: {theta.text}° is a whole "
+                    "number of turns"
+                )
+                hint = f"write `move {x.text} 0`; for a loop, use `circle`"
+            else:
+                side = "left" if turned > 0 else "right"
+                message = (
+                    f"`move {x.text} {theta.text}` turns {abs(turned):g}° to the {side}: the "
+                    "leader turns the short way round"
+                )
+                hint = f"write `{turned:g}`, the turn the robots make; for a loop, use `circle`"
+            yield codes.LARGE_TURN.at(theta.span, message, label="more than half a turn", hint=hint)
 
 
 @rule(Stage.STYLE, codes.REPLACED_FORMATION)
