@@ -522,6 +522,20 @@ GAP_UNDER_STOP_DISTANCE = _register(
     "robots R1 R2\ncolumn R1;R2 1.8 0\nmove 2 0\n",
 )
 
+FORMATION_TOO_LARGE = _register(
+    "C236",
+    "formation-too-large",
+    _E,
+    "A formation line more than 200 m wide or deep.",
+    "A show's formation fits a hall: the 1,024 robots of the verifier's benchmark stand in a "
+    "square 50 m across. A formation's turns are rounded on a radius larger than its widest "
+    "member's offset, so compiling and verifying take time and memory in proportion to its "
+    "size (a row 1 km wide takes 20 s to check): the checker rejects one wider or deeper than "
+    "200 m before compiling it. Often a number with too many digits.",
+    "robots R1 R2\nrow R1,R2 0 999999999\nmove 2 0\n",
+    "robots R1 R2\nrow R1,R2 0 1.6\nmove 2 0\n",
+)
+
 MOVE_BACKWARDS = _register(
     "C240",
     "move-backwards",

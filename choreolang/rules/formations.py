@@ -1,4 +1,4 @@
-"""Formation lines (C230–C235): shapes, counts, signs, and room for the robots' footprints.
+"""Formation lines (C230–C236): shapes, counts, signs, and room for the robots' footprints.
 
 Offsets come from `choreolang.formation.slot_offsets` and footprints from the model
 catalogue. At rest on a straight every robot heads along the path, so footprints are
@@ -140,6 +140,34 @@ def negative_distances(context: Context) -> Iterator[Diagnostic]:
                     hint="write the distance without its sign; to swap robots, swap them in "
                     "the arrangement",
                 )
+
+
+MAX_FORMATION_M = 200.0
+"""The widest and deepest a formation line may be (C236)."""
+
+
+@rule(Stage.CHECK, codes.FORMATION_TOO_LARGE)
+def sizes(context: Context) -> Iterator[Diagnostic]:
+    """A formation line fits a hall: at most `MAX_FORMATION_M` wide and deep."""
+    for f in context.formations:
+        offsets = context.offsets(f)
+        if not offsets:
+            continue
+        behind = [o.behind_m for o in offsets.values()]
+        left = [o.left_m for o in offsets.values()]
+        depth, width = max(behind) - min(behind), max(left) - min(left)
+        if max(depth, width) <= MAX_FORMATION_M:
+            continue
+        largest = max(distances(f), key=lambda n: n.value)
+        what = "wide" if width >= depth else "deep"
+        yield codes.FORMATION_TOO_LARGE.at(
+            largest.span,
+            f"this formation is {max(depth, width):,.1f} m {what}, more than "
+            f"{MAX_FORMATION_M:.0f} m",
+            label="the largest distance",
+            hint="row gaps and spacings are metres between neighbouring robots: a few metres "
+            "at most",
+        )
 
 
 # ---------------------------------------------------------------------------- footprints
