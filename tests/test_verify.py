@@ -230,7 +230,8 @@ def test_near_a_wall_is_reported_with_the_distance() -> None:
     result = _verify(straight_row(4.0), world=world)
     (violation,) = result.arena
     assert violation.robot == "R2" and violation.closest_m == pytest.approx(0.05, abs=1e-6)
-    assert "comes 0.05 m from the wall" in result.diagnostics[0].message
+    assert "comes within 0.05 m of the wall" in result.diagnostics[0].message
+    assert [d.code for d in result.diagnostics] == ["V201"]  # no V203 for the same wall
 
 
 # ---------------------------------------------------------------------------- continuous in time

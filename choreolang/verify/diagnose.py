@@ -223,10 +223,9 @@ def conflict_diagnostic(
 ) -> Diagnostic:
     """V101 for one conflict."""
     verb, how = _pair_closeness(closest_m)
-    message = (
-        f"{a} and {b} {verb} {_during(t_start, t_end)}: {how} at {_t(t_closest)}, "
-        f"closer than the {margin_m:.2f} m margin"
-    )
+    message = f"{a} and {b} {verb} {_during(t_start, t_end)}: {how} at {_t(t_closest)}"
+    if closest_m >= 5e-4:  # apart, but not by the margin: say which margin
+        message += f", under the {margin_m:.2f} m margin"
     label = _PAIR_LABEL[cause.kind].format(a=a, b=b)
     labels = []
     for event in cause.secondary:
@@ -278,12 +277,17 @@ def arena_diagnostic(
     when = _during(t_start, t_end)
     if obstacle is None:
         if closest_m < -5e-4:
-            message = f"{robot} leaves the room {when}: {-closest_m:.2f} m outside the walls"
+            message = (
+                f"{robot} leaves the room {when}, {-closest_m:.2f} m outside the walls at "
+                f"{_t(t_closest)}"
+            )
         elif closest_m < 5e-4:
-            message = f"{robot} hits the wall {when}: its footprint reaches the wall"
+            message = f"{robot} hits the wall {when}: its footprint reaches it at {_t(t_closest)}"
         else:
-            message = f"{robot} comes {closest_m:.2f} m from the wall {when}"
-        message += f" at {_t(t_closest)} (margin {margin_m:.2f} m)"
+            message = (
+                f"{robot} comes within {closest_m:.2f} m of the wall {when}, under the "
+                f"{margin_m:.2f} m margin (closest at {_t(t_closest)})"
+            )
         code, label = codes.LEAVES_ROOM, f"{robot} reaches the wall during this"
         hint = "shorten or turn the path, or move the formation's start ([start] in the world file)"
     else:
@@ -291,8 +295,8 @@ def arena_diagnostic(
             message = f"{robot} hits obstacle '{obstacle}' {when}"
         else:
             message = (
-                f"{robot} comes {closest_m:.2f} m from obstacle '{obstacle}' {when}, closest at "
-                f"{_t(t_closest)} (margin {margin_m:.2f} m)"
+                f"{robot} comes within {closest_m:.2f} m of obstacle '{obstacle}' {when}, under "
+                f"the {margin_m:.2f} m margin (closest at {_t(t_closest)})"
             )
         code, label = codes.HITS_OBSTACLE, f"{robot} meets '{obstacle}' during this"
         hint = (
