@@ -868,14 +868,18 @@ STOPS_FOR_OBSTACLE = _register(
     "The robots stop for anything in their stop lanes (docs/runtime.md): as wide as the robot "
     "plus 0.15 m on each side, reaching 0.55 m beyond the bumper at standstill and farther "
     "with speed, bent along the path ahead. A stopped robot holds the whole formation until "
-    "its way is clear, and a wall or a standing obstacle never clears, so a plan whose "
-    "footprints keep the margin can still freeze: a corner that ends just in front of a wall, "
-    "a straight that drives up to an obstacle. With a world file the verifier runs the "
-    "robots' own stop rule along every slot (the robot on its slot, the runtime's default "
-    "safety settings, 6 cm of slack for the robot's tracking error) and reports the first "
-    "moment of each stop. Stops during a V201 or V202 of the same robot and shape are not "
-    "reported again. (The examples assume a world with a box 0.6 m wide, 4.0 to 4.4 m ahead "
-    "of the formation's start, on its path.)",
+    "its way is clear, and a wall or an obstacle that stays never clears, so a plan whose "
+    "footprints keep the margin can still freeze: a move that ends just in front of a wall, "
+    "a straight 0.12 m beside one. With a world file the verifier runs the robots' own stop "
+    "rule along every slot, with the runtime's default safety settings and slack for "
+    "following: the robot up to 0.12 m/s faster than its slot (it catches up) and 0.02 m off "
+    "it. It reports the first moment of each stop, and what to change: how much farther the "
+    "path must keep from the wall or obstacle. Not reported: stops for an obstacle a world "
+    "event removes later (the formation waits for it), shapes lower than the LIDAR's 0.10 m "
+    "height band, and stops that run into a V201 or V202 of the same robot and shape (a note "
+    "on that one says when the robot would already stop). "
+    "(The examples assume a world with a box 0.6 m wide, 4.0 to 4.4 m ahead of the "
+    "formation's start, on its path.)",
     _PAIR + "row R1,R2 0 1.2\nmove 3.2 0\n",
     _PAIR + "row R1,R2 0 1.2\nmove 2 0\n",
 )

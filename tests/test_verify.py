@@ -191,6 +191,10 @@ def test_world_obstacle_on_the_path_names_robot_and_obstacle() -> None:
     (d,) = result.diagnostics
     assert d.code == codes.HITS_OBSTACLE.code
     assert d.message.startswith("R2 hits obstacle 'crate' from t = ")
+    # ... and R2's stop lane reaches the crate first: one problem, so no V203 of its own,
+    # but the V202 says when R2 would already stop
+    assert result.lane_stops == ()
+    assert any(n.startswith("R2's stop lane already reaches 'crate' at t = ") for n in d.notes)
     assert show.source.position(d.span.start).line == 3
 
 

@@ -33,6 +33,7 @@ from choreolang.source import SourceFile
 from choreolang.verify.arena import ROOM, check_arena
 from choreolang.verify.broadphase import window_boxes
 from choreolang.verify.clearance import SAMPLES_PER_WINDOW, check_pairs
+from choreolang.verify.continuous import MERGE_GAP_S
 from choreolang.verify.diagnose import (
     MAX_REPORTED,
     Instructions,
@@ -73,8 +74,6 @@ SAMPLE_STEP_S = 0.1
 """The time grid (10 Hz, like the plan's leaders); what happens between samples is bounded."""
 TOLERANCE_M = 1e-3
 """How far below the margin a distance can be and still pass: the resolution of the guarantee."""
-MERGE_GAP_S = 1.0
-"""Conflicts of one pair less than this apart are reported as one."""
 SERIES_REACH_M = 0.5
 """The closest-pair series is exact wherever the closest pair is nearer than margin + this."""
 
@@ -233,6 +232,7 @@ def verify_plan(
 
     violations: list[ArenaViolation] = []
     lane_stops: list[LaneStop] = []
+    all_stops: list[LaneStop] = []
     if world is not None and (world.room is not None or world.obstacles):
         boxes = window_boxes(fleet, SAMPLES_PER_WINDOW)
         found = check_arena(fleet, world, boxes, margin_m, TOLERANCE_M, MERGE_GAP_S)
@@ -256,11 +256,14 @@ def verify_plan(
                 )
             )
         violations.sort(key=lambda v: (v.t_start_s, v.robot, v.obstacle or ""))
-        lane_stops = _not_violating(predict_lane_stops(fleet, world, boxes), violations)
+        all_stops = predict_lane_stops(fleet, world, boxes)
+        lane_stops = _not_violating(all_stops, violations)
     arena_done = time.perf_counter()
 
     peaks = feasibility(fleet)
-    diagnostics = _diagnostics(instructions, conflicts, violations, lane_stops, peaks, margin_m)
+    diagnostics = _diagnostics(
+        instructions, conflicts, violations, lane_stops, all_stops, peaks, margin_m
+    )
     series = ClearanceSeries(
         t_s=pairs.series_t,
         closest_m=pairs.closest_m,
@@ -312,19 +315,33 @@ def verify_stage(
     return verify_plan(plan, margin_m=margin_m, world=world, source=source, program=program)
 
 
+def _meets(stop: LaneStop, v: ArenaViolation) -> bool:
+    """Whether `stop` is of the robot and shape of arena violation `v` and runs into it (its
+    stretch of time reaches the violation's, give or take `MERGE_GAP_S`)."""
+    return (
+        v.robot == stop.robot
+        and v.obstacle == stop.shape
+        and v.t_start_s - MERGE_GAP_S <= stop.t_end_s
+        and stop.t_start_s <= v.t_end_s + MERGE_GAP_S
+    )
+
+
 def _not_violating(stops: list[LaneStop], violations: list[ArenaViolation]) -> list[LaneStop]:
-    """`stops` but those during an arena violation of the same robot and shape."""
-    return [
-        stop
-        for stop in stops
-        if not any(
-            v.robot == stop.robot
-            and v.obstacle == stop.shape
-            and v.t_start_s <= stop.t_end_s + MERGE_GAP_S
-            and stop.t_start_s <= v.t_end_s + MERGE_GAP_S
-            for v in violations
-        )
-    ]
+    """`stops` but those that run into an arena violation of the same robot and shape: one
+    problem, reported once (V201/V202 says when the robot would already stop, `_stop_note`)."""
+    return [stop for stop in stops if not any(_meets(stop, v) for v in violations)]
+
+
+def _stop_note(v: ArenaViolation, stops: list[LaneStop]) -> str | None:
+    """For a V201/V202: when its robot would already stop for the same wall or obstacle."""
+    first = min((s for s in stops if _meets(s, v)), key=lambda s: s.t_start_s, default=None)
+    if first is None or first.t_start_s >= v.t_start_s:
+        return None
+    what = "the wall" if v.obstacle is None else f"'{v.obstacle}'"
+    return (
+        f"{v.robot}'s stop lane already reaches {what} at t = {first.t_start_s:.1f} s: it would "
+        "stop there and hold the formation (V203), so keep its path well clear"
+    )
 
 
 def _diagnostics(
@@ -332,6 +349,7 @@ def _diagnostics(
     conflicts: list[Conflict],
     violations: list[ArenaViolation],
     lane_stops: list[LaneStop],
+    all_stops: list[LaneStop],
     peaks: tuple[RobotFeasibility, ...],
     margin_m: float,
 ) -> list[Diagnostic]:
@@ -367,6 +385,9 @@ def _diagnostics(
             margin_m,
             (v.pose[0], v.pose[1]),
         )
+        note = _stop_note(v, all_stops)
+        if note is not None:
+            d = _with_note(d, note)
         if k == len(shown_v) - 1 and len(violations) > len(shown_v):
             d = _with_note(d, more_note(len(violations) - len(shown_v), "robots in the arena"))
         out.append(d)

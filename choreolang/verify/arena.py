@@ -43,6 +43,7 @@ class Shape:
     segments: Array  # (E, 4): x0, y0, x1, y1
     polygon: Array | None  # (K, 2) for the room and polygon obstacles
     presence: tuple[tuple[float, float], ...]
+    height_m: float = math.inf  # the walls' or the obstacle's height
 
     def present(self, t: Array) -> Array:
         """Whether the shape is there at times `t`."""
@@ -78,7 +79,14 @@ def world_shapes(world: World) -> list[Shape]:
     if world.room is not None:
         outline = np.array(world.room.outline, dtype=float)
         shapes.append(
-            Shape(ROOM, ROOM, _segments(world.room.segments), outline, ((0.0, math.inf),))
+            Shape(
+                ROOM,
+                ROOM,
+                _segments(world.room.segments),
+                outline,
+                ((0.0, math.inf),),
+                world.room.wall_height_m,
+            )
         )
     for obstacle in world.obstacles:
         shapes.append(
@@ -88,6 +96,7 @@ def world_shapes(world: World) -> list[Shape]:
                 _segments(obstacle.segments),
                 np.array(obstacle.points, dtype=float) if obstacle.closed else None,
                 world.presence_s(obstacle.name),
+                obstacle.height_m,
             )
         )
     return shapes
@@ -135,6 +144,22 @@ class ArenaOracle:
         return self.fleet.interval_max(self.accel_table, self.item_robot[items], t_a, t_b)
 
 
+def window_ranges(n_samples: int, boxes: WindowBoxes) -> tuple[Array, Array]:
+    """(first, last) sample index of every window of `boxes`."""
+    starts = window_starts(n_samples, boxes.samples_per_window)
+    return starts, np.minimum(starts + boxes.samples_per_window, n_samples - 1)
+
+
+def centres_outside(fleet: Fleet, starts: Array, shape: Shape) -> Array | None:
+    """For the room: (robots, windows) whether the robot's centre is outside it at the window's
+    first sample (for `touching`); None for an obstacle."""
+    if shape.kind != ROOM:
+        return None
+    assert shape.polygon is not None
+    out: Array = ~points_in_polygon(fleet.x[:, starts], fleet.y[:, starts], shape.polygon)
+    return out
+
+
 def touching(
     boxes: WindowBoxes, margin_m: float, shape: Shape, room_centre_out: Array | None
 ) -> Array:
@@ -171,8 +196,7 @@ def check_arena(
     """Every robot against the room and the obstacles of `world` over the whole show."""
     shapes = world_shapes(world)
     m = len(fleet.t)
-    starts = window_starts(m, boxes.samples_per_window)
-    ends = np.minimum(starts + boxes.samples_per_window, m - 1)
+    starts, ends = window_ranges(m, boxes)
     columns = np.arange(boxes.samples_per_window + 1)
     robots_all: list[Array] = []
     shapes_all: list[Array] = []
@@ -180,11 +204,7 @@ def check_arena(
     item_base = 0
     point_speed, point_accel = fleet.point_rates()
     for k, shape in enumerate(shapes):
-        centre_out = None
-        if shape.kind == ROOM:
-            assert shape.polygon is not None
-            centre_out = ~points_in_polygon(fleet.x[:, starts], fleet.y[:, starts], shape.polygon)
-        mask = touching(boxes, margin_m, shape, centre_out)
+        mask = touching(boxes, margin_m, shape, centres_outside(fleet, starts, shape))
         in_time = np.zeros(len(starts), dtype=bool)
         for lo, hi in shape.presence:
             in_time |= (fleet.t[ends] >= lo - _PRESENCE_TOL_S) & (

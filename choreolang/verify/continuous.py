@@ -30,6 +30,8 @@ from choreolang.verify.samples import interval_rate
 
 MAX_DEPTH = 48  # bisections of one interval: 0.1 s / 2^48 is far below any time resolution
 EDGE_RESOLUTION_S = 1e-3  # how precisely conflict windows' start and end times are found
+MERGE_GAP_S = 1.0
+"""Findings of one pair (or robot and shape) less than this apart are reported as one."""
 
 
 class Oracle(Protocol):

@@ -19,12 +19,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from choreo_runtime import Event, Plan
+from choreo_runtime.safety import SafetyConfig
 
 from choreolang import codes
 from choreolang.ast import Program
 from choreolang.diagnostics import Diagnostic, Label
 from choreolang.source import SourceFile, Span
-from choreolang.verify.lanes import SLACK_M, LaneStop
+from choreolang.verify.lanes import POSITION_SLACK_M, SPEED_SLACK_M_S, LaneStop
 
 MAX_REPORTED = 20  # per kind; the rest are counted in a note (the report lists them all)
 
@@ -313,25 +314,44 @@ def lane_stop_diagnostic(instructions: Instructions, stop: LaneStop) -> Diagnost
     robot = stop.robot
     event = instructions.executing(robot, stop.t_start_s)
     what = "the wall" if stop.shape is None else f"obstacle '{stop.shape}'"
-    where = "ahead of" if stop.forward else "behind"
-    message = (
-        f"{robot} would stop for {what} at {_t(stop.t_start_s)}: it comes into {robot}'s stop "
-        f"lane {stop.ahead_m:.2f} m {where} the bumper, and at {abs(stop.speed_m_s):.2f} m/s "
-        f"{robot} stops for anything within {stop.limit_m:.2f} m "
-        f"({stop.limit_m + SLACK_M:.2f} m allowing {SLACK_M:.2f} m of tracking error)"
-    )
-    hint = (
-        f"keep {robot}'s path farther from {what} {'ahead' if stop.forward else 'behind'} (the "
-        "stop distance grows with speed), slow down there (`speed`), or move the "
-        + ("formation's start ([start] in the world file)" if stop.shape is None else "obstacle")
-    )
+    move_it = "the formation's start ([start] in the world file)" if stop.shape is None else "it"
     x, y, _ = stop.pose
-    notes = [
-        f"at {_t(stop.t_start_s)} {robot} is at ({x:.2f}, {y:.2f}) in the world",
+    notes = [f"at {_t(stop.t_start_s)} {robot} is at ({x:.2f}, {y:.2f}) in the world"]
+    if stop.beside_m is not None:
+        side = SafetyConfig().side_margin_m
+        message = (
+            f"{robot} would stop for {what} at {_t(stop.t_start_s)}: {what} is "
+            f"{stop.beside_m:.2f} m beside {robot}, inside its stop lane ({side:.2f} m beyond "
+            "each side)"
+        )
+        hint = (
+            f"keep at least {side + POSITION_SLACK_M:.2f} m between {robot}'s sides and {what} "
+            f"({side:.2f} m and {POSITION_SLACK_M:.2f} m for the robot's tracking error), or move "
+            + move_it
+        )
+    else:
+        bumper = "front bumper" if stop.forward else "rear bumper"
+        where = "ahead of" if stop.forward else "behind"
+        speed = abs(stop.speed_m_s)
+        message = (
+            f"{robot} would stop for {what} at {_t(stop.t_start_s)}: it comes {stop.ahead_m:.2f} "
+            f"m {where} {robot}'s {bumper}, within the {stop.threshold_m:.2f} m {robot} needs to "
+            f"stop at {speed:.2f} m/s"
+        )
+        hint = (
+            f"keep {robot}'s path at least {stop.threshold_m - stop.ahead_m + 0.005:.2f} m "
+            f"farther from {what}, slow down there (`speed`: the stop distance grows with "
+            f"speed), or move {move_it}"
+        )
+        notes.append(
+            f"{stop.threshold_m:.2f} m: the stop distance at {speed:.2f} m/s is "
+            f"{stop.limit_m:.2f} m, and a robot catching up with its slot may drive "
+            f"{SPEED_SLACK_M_S:.2f} m/s faster and be {POSITION_SLACK_M:.2f} m ahead of it"
+        )
+    notes.append(
         "a robot that stops holds the whole formation until its way is clear, and a wall or an "
-        "obstacle standing still never clears (docs/runtime.md, stop lanes and the formation "
-        "hold)",
-    ]
+        "obstacle that stays never clears (docs/runtime.md, stop lanes and the formation hold)"
+    )
     return codes.STOPS_FOR_OBSTACLE.at(
         instructions.span(event),
         message,

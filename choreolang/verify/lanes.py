@@ -5,19 +5,29 @@ The runtime (`choreo_runtime.safety`) stops a robot whose stop lane — as wide 
 is about to drive — holds a LIDAR point, and a stopped robot holds the whole formation until
 the way is clear (docs/runtime.md, "Formation hold"). A wall never clears: a plan that drives a
 robot's stop lane into a wall or a standing obstacle freezes the show there, although every
-footprint keeps the verifier's margin (a straight past a wall 0.12 m away, a corner that ends
-0.8 m in front of one). This stage predicts those stops from the plan, with the runtime's own
-code: `SafetyMonitor`'s stop distances, `lane_distances` and `lane_curvatures`.
+footprint keeps the verifier's margin (a straight 0.12 m beside a wall, a move that ends 0.8 m
+in front of one). This stage predicts those stops from the plan, with the runtime's own code:
+`SafetyMonitor`'s stop distances, `lane_distances` and `lane_curvatures`.
 
-The robot is taken to be on its slot, at the verifier's samples (10 Hz, the runtime's rate).
-The walls and obstacles present at the time are sampled every `POINT_SPACING_M` along their
-segments (what a LIDAR sees of them: 256 rays put points about 5 cm apart at 2 m), cropped to
-the runtime's crop square and tested in the lanes while the slot moves (`|v| ≥ 1 mm/s`: the
-runtime only holds back motion); a stop ahead counts for forward motion, one behind for
-reversing. A stop is predicted when something is nearer than the stop distance plus `SLACK_M`
-(the robot is not exactly on its slot). Only the windows whose footprint box comes within the
-lanes' reach of a shape are examined (the arena's broad phase, `arena.touching`), so robots
-far from every wall cost nothing. The prediction uses the runtime's default `SafetyConfig`.
+The robot is taken to be near its slot, at the verifier's samples (10 Hz, the runtime's rate):
+the walls and obstacles present then are sampled every `POINT_SPACING_M` along their segments
+(what a LIDAR sees of them: 256 rays put points about 5 cm apart at 2 m), cropped to the
+runtime's crop square and tested in the lanes while the slot moves (`|v| ≥ 1 mm/s`: the
+runtime only holds back motion; a stop ahead counts for forward motion, one behind for
+reversing). Following is not exact, and the runtime decides on the larger of commanded and
+measured speed, which runs above the slot's while the robot catches up with it: a stop is
+predicted where something is nearer than the stop distance at the slot's speed plus
+`SPEED_SLACK_M_S`, plus `POSITION_SLACK_M`, and the lanes are that much wider too. A raised
+flag stays raised until the lane is clear at the release distance, so one such moment is
+enough to freeze the show; the model is the raise alone (a flag raised while the slot stands
+or turns on the spot is not predicted).
+
+Not reported: stops for an obstacle that a world event removes later (the formation waits for
+the removal, as the world's author scripted), shapes lower than the runtime's `min_height_m`
+(its LIDAR points are cut as floor). Only the windows whose footprint box comes within the
+lanes' reach of a shape are examined (the arena's broad phase, `arena.touching`), and of a
+shape only the points within that reach of the window's box, so robots far from every wall
+cost nothing. The prediction uses the runtime's default `SafetyConfig`.
 """
 
 from __future__ import annotations
@@ -29,22 +39,31 @@ import numpy as np
 from choreo_runtime.robot import LANE_STEP_S, lane_curvatures, lane_reach_m
 from choreo_runtime.safety import SafetyConfig, SafetyMonitor, lane_distances
 
-from choreolang.verify.arena import ROOM, Shape, touching, world_shapes
-from choreolang.verify.broadphase import WindowBoxes, window_starts
-from choreolang.verify.footprint import Array, points_in_polygon
+from choreolang.verify.arena import (
+    ROOM,
+    Shape,
+    centres_outside,
+    touching,
+    window_ranges,
+    world_shapes,
+)
+from choreolang.verify.broadphase import WindowBoxes
+from choreolang.verify.continuous import MERGE_GAP_S
+from choreolang.verify.footprint import Array
 from choreolang.verify.samples import Fleet
 from choreolang.world import World
 
 POINT_SPACING_M = 0.025
 """Spacing of the points sampled along walls and obstacles."""
-SLACK_M = 0.06
-"""How much nearer than its slot's stop distance something may be before a stop is predicted:
-the robot follows its slot to within the tracking error (up to 6 cm with 0.3 s actuator lag and
-noise, docs/benchmarks.md), a little ahead of it or a little faster. In the simulator a robot
-stopped for a box its slot kept 0.018 m beyond the stop distance, and drove past one kept
-0.119 m beyond (tests/test_verify_lanes.py)."""
-MERGE_GAP_S = 1.0
-"""Stops of one robot for one shape less than this apart are reported as one."""
+SPEED_SLACK_M_S = 0.12
+"""How much faster than its slot a robot may be driving when it decides (module docstring).
+Measured in the simulator (ideal unicycle, tracking follower), a row driving at a box: the
+robots froze where the slot kept up to 0.045 m (at 0.4 m/s), 0.10 m (0.7 m/s) and 0.13 m
+(1.0 m/s) beyond the stop distance, as the stop distance 0.07–0.11 m/s faster would; this
+slack covers those by 0.03–0.05 m with `POSITION_SLACK_M` (tests/test_verify_lanes.py). With
+0.3 s actuator lag the robots lag their slots and stop later still."""
+POSITION_SLACK_M = 0.02
+"""How far off its slot (ahead, or sideways) a robot may be when it decides."""
 
 
 @dataclass(frozen=True)
@@ -57,15 +76,91 @@ class LaneStop:
     t_start_s: float
     t_end_s: float
     ahead_m: float
-    """At `t_start_s`: how far the shape is from the bumper along the lane."""
+    """At `t_start_s`: how far the shape is from the bumper along the lane (0: beside it)."""
+    beside_m: float | None
+    """When beside (`ahead_m` 0): the free gap between the footprint's side and the shape."""
     limit_m: float
-    """... and the stop distance at the slot's speed then."""
+    """The stop distance at the slot's speed at `t_start_s` ..."""
+    threshold_m: float
+    """... and what counted: that at `SPEED_SLACK_M_S` more, plus `POSITION_SLACK_M`."""
     speed_m_s: float
     """The slot's speed at `t_start_s` (signed)."""
     forward: bool
     """Ahead of a robot driving forward (else behind one reversing)."""
     pose: tuple[float, float, float]
     """The slot's world pose at `t_start_s`."""
+
+
+def predict_lane_stops(
+    fleet: Fleet, world: World, boxes: WindowBoxes, config: SafetyConfig | None = None
+) -> list[LaneStop]:
+    """Every predicted stop of a robot of `fleet` for a wall or an obstacle of `world`, by
+    time; `boxes` are the fleet's window boxes (module docstring)."""
+    cfg = config or SafetyConfig()
+    plan, t = fleet.plan, fleet.t
+    starts, ends = window_ranges(len(t), boxes)
+    h = cfg.crop_half_size_m
+    side_m = cfg.side_margin_m + POSITION_SLACK_M
+    # The signed speed and the heading of every slot at every sample.
+    speed = fleet.vx * fleet.cos + fleet.vy * fleet.sin
+    heading = np.arctan2(fleet.sin, fleet.cos)
+    robots: dict[int, tuple[SafetyMonitor, Array]] = {}
+    reach_m = _reach_m(fleet, cfg)
+    found: list[LaneStop] = []
+    for shape in world_shapes(world):
+        if shape.height_m < cfg.min_height_m:
+            continue  # below the LIDAR's height band: the runtime never sees it
+        points = _points(shape)
+        mask = touching(boxes, reach_m, shape, centres_outside(fleet, starts, shape))
+        for robot, window in zip(*np.nonzero(mask), strict=True):
+            i, w = int(robot), int(window)
+            near = points[
+                (points[:, 0] >= boxes.x_min[i, w] - reach_m)
+                & (points[:, 0] <= boxes.x_max[i, w] + reach_m)
+                & (points[:, 1] >= boxes.y_min[i, w] - reach_m)
+                & (points[:, 1] <= boxes.y_max[i, w] + reach_m)
+            ]
+            if not len(near):
+                continue
+            if i not in robots:
+                monitor = SafetyMonitor.of(plan.robots[fleet.roles[i]], cfg)
+                robots[i] = (monitor, lane_curvatures(plan, fleet.roles[i], lane_reach_m(monitor)))
+            monitor, kappas = robots[i]
+            for k in range(int(starts[w]), int(ends[w]) + 1):
+                v = float(speed[i, k])
+                if abs(v) < 1e-3 or not _stays(shape, float(t[k])):
+                    continue
+                c, sn = float(fleet.cos[i, k]), float(fleet.sin[i, k])
+                dx, dy = near[:, 0] - fleet.x[i, k], near[:, 1] - fleet.y[i, k]
+                px, py = c * dx + sn * dy, c * dy - sn * dx
+                crop = (np.abs(px) <= h) & (np.abs(py) <= h)
+                if not crop.any():
+                    continue
+                lane = np.column_stack((px[crop], py[crop]))
+                kappa = float(kappas[min(round(float(t[k]) / LANE_STEP_S), len(kappas) - 1)])
+                front, rear = lane_distances(lane, monitor.length_m, monitor.width_m, side_m, kappa)
+                ahead = front if v > 0.0 else rear
+                stop = monitor.limit_front if v > 0.0 else monitor.limit_rear
+                threshold = stop(abs(v) + SPEED_SLACK_M_S) + POSITION_SLACK_M
+                if ahead < threshold:
+                    beside = _beside_m(lane, monitor) if ahead == 0.0 else None
+                    pose = (float(fleet.x[i, k]), float(fleet.y[i, k]), float(heading[i, k]))
+                    at = LaneStop(
+                        fleet.roles[i],
+                        None if shape.kind == ROOM else shape.name,
+                        float(t[k]),
+                        float(t[k]),
+                        ahead,
+                        beside,
+                        stop(abs(v)),
+                        threshold,
+                        v,
+                        v > 0.0,
+                        pose,
+                    )
+                    _add(found, at)
+    found.sort(key=lambda f: (f.t_start_s, f.robot, f.shape or ""))
+    return found
 
 
 def _points(shape: Shape) -> Array:
@@ -77,111 +172,47 @@ def _points(shape: Shape) -> Array:
     return np.concatenate(parts) if parts else np.empty((0, 2))
 
 
-def predict_lane_stops(
-    fleet: Fleet, world: World, boxes: WindowBoxes, config: SafetyConfig | None = None
-) -> list[LaneStop]:
-    """Every predicted stop of a robot of `fleet` for a wall or an obstacle of `world`, by
-    time; `boxes` are the fleet's window boxes (only the windows whose box comes within the
-    lanes' reach of a shape are examined)."""
-    cfg = config or SafetyConfig()
-    shapes = world_shapes(world)
-    plan, t = fleet.plan, fleet.t
-    m = len(t)
-    starts = window_starts(m, boxes.samples_per_window)
-    ends = np.minimum(starts + boxes.samples_per_window, m - 1)
-    h = cfg.crop_half_size_m
-    # The signed speed and the heading of every slot at every sample.
-    speed = fleet.vx * fleet.cos + fleet.vy * fleet.sin
-    heading = np.arctan2(fleet.sin, fleet.cos)
-    found: list[LaneStop] = []
-    monitors: dict[int, tuple[SafetyMonitor, Array]] = {}
-    reach_m = _reach_beyond_m(fleet, cfg)
-    for shape in shapes:
-        points = _points(shape)
-        centre_out = None
-        if shape.kind == ROOM:
-            assert shape.polygon is not None
-            centre_out = ~points_in_polygon(fleet.x[:, starts], fleet.y[:, starts], shape.polygon)
-        mask = touching(boxes, reach_m, shape, centre_out)
-        for robot, window in zip(*np.nonzero(mask), strict=True):
-            i = int(robot)
-            if i not in monitors:
-                monitors[i] = _monitor(fleet, i, cfg)
-            monitor, kappas = monitors[i]
-            spec = plan.robots[fleet.roles[i]]
-            for k in range(int(starts[window]), int(ends[window]) + 1):
-                v = float(speed[i, k])
-                if abs(v) < 1e-3 or not shape.present(t[k : k + 1])[0]:
-                    continue
-                c, sn = float(fleet.cos[i, k]), float(fleet.sin[i, k])
-                dx, dy = points[:, 0] - fleet.x[i, k], points[:, 1] - fleet.y[i, k]
-                px, py = c * dx + sn * dy, c * dy - sn * dx
-                crop = (np.abs(px) <= h) & (np.abs(py) <= h)
-                if not crop.any():
-                    continue
-                kappa = float(kappas[min(round(float(t[k]) / LANE_STEP_S), len(kappas) - 1)])
-                front, rear = lane_distances(
-                    np.column_stack((px[crop], py[crop])),
-                    spec.length_m,
-                    spec.width_m,
-                    cfg.side_margin_m,
-                    kappa,
-                )
-                if v > 0.0 and front < monitor.limit_front(v) + SLACK_M:
-                    _add(found, fleet, i, shape, k, front, monitor.limit_front(v), v, heading)
-                elif v < 0.0 and rear < monitor.limit_rear(-v) + SLACK_M:
-                    _add(found, fleet, i, shape, k, rear, monitor.limit_rear(-v), v, heading)
-    found.sort(key=lambda f: (f.t_start_s, f.robot, f.shape or ""))
-    return found
+def _stays(shape: Shape, t_s: float) -> bool:
+    """Whether `shape` is there at `t_s` and stays for good (no world event removes it)."""
+    return any(lo - 1e-6 <= t_s <= hi + 1e-6 and hi == math.inf for lo, hi in shape.presence)
 
 
-def _reach_beyond_m(fleet: Fleet, cfg: SafetyConfig) -> float:
-    """How far beyond its footprint any robot's stop lanes can reach: ahead and behind the
-    release distance at its top speed (a raised flag's lanes are no longer), sideways the
-    side margin plus the outer corners' sweep (at most the half length); plus the slack."""
+def _reach_m(fleet: Fleet, cfg: SafetyConfig) -> float:
+    """How far from a robot's centre (which its window box holds) any of its lanes' points
+    can be: ahead the release distance at its top speed (a raised flag's lanes are no longer)
+    or at its slot's peak speed with the slack, whichever is more, beyond the bumper; sideways
+    the widened side margin and the outer corners' sweep (at most the half length). Never
+    beyond the crop square."""
     reach = 0.0
-    models = {
-        (s.length_m, s.width_m, s.a_max_m_s2, s.v_max_m_s) for s in fleet.plan.robots.values()
-    }
-    for length, width, a_max, v_max in models:
-        monitor = SafetyMonitor(length, width, a_max, cfg, v_max)
-        ahead = max(monitor.limit_front(v_max), monitor.limit_rear(v_max)) + cfg.release_margin_m
-        reach = max(reach, ahead, cfg.side_margin_m + 0.5 * length)
-    return reach + SLACK_M
+    for i, role in enumerate(fleet.roles):
+        monitor = SafetyMonitor.of(fleet.plan.robots[role], cfg)
+        fastest = max(monitor.v_max_m_s, float(fleet.peaks[i, 0, 0]) + SPEED_SLACK_M_S)
+        ahead = max(monitor.limit_front(fastest), monitor.limit_rear(fastest))
+        ahead += cfg.release_margin_m + POSITION_SLACK_M
+        hl, hw = 0.5 * monitor.length_m, 0.5 * monitor.width_m
+        reach = max(reach, math.hypot(hl + ahead, hw + cfg.side_margin_m + POSITION_SLACK_M + hl))
+    return float(min(reach, cfg.crop_half_size_m * math.sqrt(2.0)))
 
 
-def _monitor(fleet: Fleet, robot: int, cfg: SafetyConfig) -> tuple[SafetyMonitor, Array]:
-    """The runtime's safety monitor of `robot` and its table of lane curvatures."""
-    role = fleet.roles[robot]
-    spec = fleet.plan.robots[role]
-    monitor = SafetyMonitor(spec.length_m, spec.width_m, spec.a_max_m_s2, cfg, spec.v_max_m_s)
-    return monitor, lane_curvatures(fleet.plan, role, lane_reach_m(spec, monitor))
+def _beside_m(lane: Array, monitor: SafetyMonitor) -> float:
+    """The free gap between the robot's sides and the nearest of `lane`'s points beside it."""
+    hl, hw = 0.5 * monitor.length_m, 0.5 * monitor.width_m
+    alongside = np.abs(lane[:, 0]) <= hl
+    if not alongside.any():
+        return 0.0
+    return float(max(float(np.min(np.abs(lane[alongside, 1]))) - hw, 0.0))
 
 
-def _add(
-    found: list[LaneStop],
-    fleet: Fleet,
-    robot: int,
-    shape: Shape,
-    k: int,
-    ahead_m: float,
-    limit_m: float,
-    speed_m_s: float,
-    heading: Array,
-) -> None:
-    """Record a stop at sample k, joining it to the last stop of the robot and shape when that
-    ended less than `MERGE_GAP_S` before."""
-    role = fleet.roles[robot]
-    name = None if shape.kind == ROOM else shape.name
-    t = float(fleet.t[k])
+def _add(found: list[LaneStop], stop: LaneStop) -> None:
+    """Record `stop` (one sample), joining it to the last stop of its robot and shape when that
+    ended less than `MERGE_GAP_S` before (windows share their boundary samples)."""
     for j in range(len(found) - 1, -1, -1):
         last = found[j]
-        if last.robot == role and last.shape == name:
-            if last.t_start_s <= t <= last.t_end_s:
-                return  # windows share their boundary samples
-            if 0.0 < t - last.t_end_s <= MERGE_GAP_S:
-                found[j] = replace(last, t_end_s=t)
+        if last.robot == stop.robot and last.shape == stop.shape:
+            if last.t_start_s <= stop.t_start_s <= last.t_end_s:
+                return
+            if 0.0 < stop.t_start_s - last.t_end_s <= MERGE_GAP_S:
+                found[j] = replace(last, t_end_s=stop.t_start_s)
                 return
             break
-    pose = (float(fleet.x[robot, k]), float(fleet.y[robot, k]), float(heading[robot, k]))
-    found.append(LaneStop(role, name, t, t, ahead_m, limit_m, speed_m_s, speed_m_s > 0.0, pose))
+    found.append(stop)

@@ -122,7 +122,9 @@ def report_data(result: VerifyResult, plan: Plan) -> dict[str, Any]:
                 "t_start_s": s.t_start_s,
                 "t_end_s": s.t_end_s,
                 "ahead_m": s.ahead_m,
+                "beside_m": s.beside_m,
                 "limit_m": s.limit_m,
+                "threshold_m": s.threshold_m,
                 "speed_m_s": s.speed_m_s,
                 "forward": s.forward,
                 "pose": list(s.pose),
@@ -396,13 +398,13 @@ def _markdown(result: VerifyResult, plan: Plan) -> str:
         lines += [
             "## Predicted stops (V203)",
             "",
-            "| robot | wall or obstacle | from (s) | to (s) | in the lane (m) | stops below (m) |",
+            "| robot | wall or obstacle | from (s) | to (s) | in the lane (m) | stops within (m) |",
             "|---|---|---|---|---|---|",
         ]
         for stop in result.lane_stops:
             lines.append(
                 f"| {stop.robot} | {stop.shape or 'wall'} | {stop.t_start_s:.2f} | "
-                f"{stop.t_end_s:.2f} | {stop.ahead_m:.3f} | {stop.limit_m:.3f} |"
+                f"{stop.t_end_s:.2f} | {stop.ahead_m:.3f} | {stop.threshold_m:.3f} |"
             )
         lines.append("")
     header = (

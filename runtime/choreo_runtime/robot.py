@@ -88,7 +88,6 @@ from .geometry import (
 )
 from .layered import LayeredScan
 from .plan import Plan
-from .plan_types import RobotSpec
 from .safety import (
     Announcer,
     ObstacleReport,
@@ -150,10 +149,14 @@ def lane_curvatures(plan: Plan, role: str, reach_m: float) -> NDArray[Any]:
     return kappa
 
 
-def lane_reach_m(spec: RobotSpec, safety: SafetyMonitor) -> float:
+def lane_reach_m(safety: SafetyMonitor) -> float:
     """How far ahead of its centre a robot's stop lanes matter (for `lane_curvatures`): the
     front bumper plus the release distance at the model's top speed."""
-    return 0.5 * spec.length_m + safety.limit_front(spec.v_max_m_s) + safety.config.release_margin_m
+    return (
+        0.5 * safety.length_m
+        + safety.limit_front(safety.v_max_m_s)
+        + safety.config.release_margin_m
+    )
 
 
 @dataclass(frozen=True)
@@ -358,10 +361,8 @@ class RobotRuntime:
             None if plan_origin is None else check_pose("plan_origin", *plan_origin)
         )
         cfg = self.config.safety
-        self.safety = SafetyMonitor(
-            self.spec.length_m, self.spec.width_m, self.spec.a_max_m_s2, cfg, self.spec.v_max_m_s
-        )
-        self._lane_reach_m = lane_reach_m(self.spec, self.safety)
+        self.safety = SafetyMonitor.of(self.spec, cfg)
+        self._lane_reach_m = lane_reach_m(self.safety)
         """How far ahead the stop lanes matter: the bumper plus the release distance."""
         self._lane_kappas: Optional[NDArray[Any]] = None
         """`lane_curvatures` every `LANE_STEP_S` of plan time, made on first use."""

@@ -56,6 +56,8 @@ import numpy as np
 if TYPE_CHECKING:
     from numpy.typing import NDArray
 
+    from .plan_types import RobotSpec
+
 from .control import VelocityCommand
 from .geometry import Pose, RuntimeInputError, footprint_distance, relative, transform_points
 from .layered import LayeredScan
@@ -594,6 +596,11 @@ class SafetyMonitor:
             (math.inf, math.inf),
         )
         self._curvature_1_m = 0.0
+
+    @classmethod
+    def of(cls, spec: "RobotSpec", config: Optional[SafetyConfig] = None) -> "SafetyMonitor":
+        """The monitor of a robot of `spec`: its footprint, deceleration (a_max) and top speed."""
+        return cls(spec.length_m, spec.width_m, spec.a_max_m_s2, config, spec.v_max_m_s)
 
     def limit_front(self, speed_m_s: float) -> float:
         """Front stop distance (m) at forward speed `speed_m_s`."""
