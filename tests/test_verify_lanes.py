@@ -179,3 +179,11 @@ def test_the_report_lists_the_predicted_stops() -> None:
         ("R2", "box", True),
     ]
     assert all(s["ahead_m"] < s["threshold_m"] and s["limit_m"] < s["threshold_m"] for s in stops)
+
+
+def test_following_the_hint_removes_the_stop() -> None:
+    box = parse_world(BOX_AHEAD)
+    (stop,) = verify_plan(plan_of(_towards_box(3.3)), world=box).lane_stops
+    assert 0.1 < stop.short_m < 0.4
+    assert _codes(_towards_box(round(3.3 - stop.short_m - 0.01, 3)), box) == []
+    assert _codes(_towards_box(round(3.3 - stop.short_m + 0.02, 3)), box) == ["V203"]

@@ -339,7 +339,7 @@ def lane_stop_diagnostic(instructions: Instructions, stop: LaneStop) -> Diagnost
             f"stop at {speed:.2f} m/s"
         )
         hint = (
-            f"keep {robot}'s path at least {stop.threshold_m - stop.ahead_m + 0.005:.2f} m "
+            f"keep {robot}'s path at least {stop.short_m + 0.005:.2f} m "
             f"farther from {what}, slow down there (`speed`: the stop distance grows with "
             f"speed), or move {move_it}"
         )

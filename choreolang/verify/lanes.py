@@ -85,6 +85,9 @@ class LaneStop:
     """... and what counted: that at `SPEED_SLACK_M_S` more, plus `POSITION_SLACK_M`."""
     speed_m_s: float
     """The slot's speed at `t_start_s` (signed)."""
+    short_m: float
+    """At worst over the stretch: how much nearer than the threshold the shape came (how much
+    farther the path must keep from it; for a shape beside the robot, sideways)."""
     forward: bool
     """Ahead of a robot driving forward (else behind one reversing)."""
     pose: tuple[float, float, float]
@@ -144,6 +147,7 @@ def predict_lane_stops(
                 threshold = stop(abs(v) + SPEED_SLACK_M_S) + POSITION_SLACK_M
                 if ahead < threshold:
                     beside = _beside_m(lane, monitor) if ahead == 0.0 else None
+                    short = threshold - ahead if beside is None else side_m - beside
                     pose = (float(fleet.x[i, k]), float(fleet.y[i, k]), float(heading[i, k]))
                     at = LaneStop(
                         fleet.roles[i],
@@ -155,6 +159,7 @@ def predict_lane_stops(
                         stop(abs(v)),
                         threshold,
                         v,
+                        short,
                         v > 0.0,
                         pose,
                     )
@@ -209,10 +214,12 @@ def _add(found: list[LaneStop], stop: LaneStop) -> None:
     for j in range(len(found) - 1, -1, -1):
         last = found[j]
         if last.robot == stop.robot and last.shape == stop.shape:
+            short = max(last.short_m, stop.short_m)
             if last.t_start_s <= stop.t_start_s <= last.t_end_s:
+                found[j] = replace(last, short_m=short)
                 return
             if 0.0 < stop.t_start_s - last.t_end_s <= MERGE_GAP_S:
-                found[j] = replace(last, t_end_s=stop.t_start_s)
+                found[j] = replace(last, t_end_s=stop.t_start_s, short_m=short)
                 return
             break
     found.append(stop)

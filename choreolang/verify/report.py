@@ -125,6 +125,7 @@ def report_data(result: VerifyResult, plan: Plan) -> dict[str, Any]:
                 "beside_m": s.beside_m,
                 "limit_m": s.limit_m,
                 "threshold_m": s.threshold_m,
+                "short_m": s.short_m,
                 "speed_m_s": s.speed_m_s,
                 "forward": s.forward,
                 "pose": list(s.pose),
