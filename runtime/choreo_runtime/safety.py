@@ -165,13 +165,20 @@ class ObstacleCloud:
     points_xy: NDArray[Any] = field(repr=False)
     n_input: int = 0
     n_teammate_masked: int = 0
-    walking: Optional[NDArray[Any]] = field(default=None, repr=False)
-    """Per point of `points_xy`: whether it may belong to a walking person (it was not there
-    `motion_window_s` earlier, and is no teammate's); those get the widened lanes. None:
-    none may (the widening is off)."""
+    motion: Optional[WalkingTest] = field(default=None, repr=False)
+    """Which points may belong to a walking person (it was not there `motion_window_s`
+    earlier, and is no teammate's), asked lazily; those get the widened lanes. None: none
+    may (the widening is off)."""
     counts: Optional[NDArray[Any]] = field(default=None, repr=False)
     """How many times each point occurs in the scan's cloud (from a `LayeredScan`, whose
     repeated points are kept once); None: once each."""
+
+    @property
+    def walking(self) -> Optional[NDArray[Any]]:
+        """Per point of `points_xy`: whether it may belong to a walking person (every point
+        tested: the stop lanes ask `motion` only about the points that matter). None: none
+        may (the widening is off)."""
+        return None if self.motion is None else self.motion.all()
 
     def expanded(self, points_xy: NDArray[Any]) -> NDArray[Any]:
         """`points_xy` (this cloud's points, possibly shifted) with every point repeated as
@@ -335,6 +342,78 @@ def mask_teammates(
     return kept
 
 
+class _Lanes:
+    """The stop lanes' geometry for one set of points (base_link, (M, 2)) and one curvature
+    `k` (already bounded): each point's offset from the lanes' middle, which `inside` compares
+    with a half width, and on demand its position along them (`along`). Straight lanes for
+    |k| < 1e-9 or NaN: the offset is |y| and the position x, exactly."""
+
+    __slots__ = ("ak", "half", "offset", "q", "sweep", "x")
+
+    def __init__(self, points_xy: NDArray[Any], length_m: float, width_m: float, k: float) -> None:
+        x = points_xy[:, 0]
+        y = points_xy[:, 1]
+        self.x = x
+        self.half = half = 0.5 * length_m
+        self.ak = abs(k)
+        self.sweep: Optional[float] = None
+        if not self.ak >= 1e-9:  # NaN too: straight
+            self.offset = np.abs(y)
+            self.q = y
+            return
+        # Polar coordinates about the turning centre (0, 1/κ), written in κ so that nothing
+        # blows up as κ → 0 and float32 suffices: `offset` is the distance from the arc
+        # towards the centre, the arc length is only computed for the points asked for.
+        ak = self.ak
+        self.q = q = 1.0 - k * y
+        kx = k * x
+        inward = (2.0 * y - k * (x * x + y * y)) / (1.0 + np.sqrt(kx * kx + q * q))
+        if k < 0.0:
+            inward = -inward
+        self.offset = inward
+        b = 0.5 * width_m
+        # what the footprint's outer corners sweep beyond the lane's outer side
+        self.sweep = half * half * ak / (math.hypot(1.0 + b * ak, half * ak) + 1.0 + b * ak)
+
+    def inside(self, half_w: Any) -> NDArray[Any]:
+        """Which points lie in the lanes of half width `half_w` (one, or one per point)."""
+        if self.sweep is None:
+            straight: NDArray[Any] = self.offset <= half_w
+            return straight
+        inside: NDArray[Any] = (self.offset <= half_w) & (self.offset >= -(half_w + self.sweep))
+        return inside
+
+    def along(self, which: NDArray[Any]) -> NDArray[Any]:
+        """The position along the lanes (m, from the robot's centre) of the points `which`
+        selects (a boolean mask or indices)."""
+        if self.sweep is None:
+            straight: NDArray[Any] = self.x[which]
+            return straight
+        ak = self.ak
+        arc: NDArray[Any] = np.arctan2(ak * self.x[which], self.q[which]) / ak
+        return arc
+
+
+def _extremes(along: NDArray[Any]) -> Tuple[float, float]:
+    """(smallest position ≥ 0, largest < 0) of `along`; inf and −inf when there is none."""
+    front = along[along >= 0.0]
+    rear = along[along < 0.0]
+    lo = float(np.minimum.reduce(front)) if len(front) else math.inf
+    hi = float(np.maximum.reduce(rear)) if len(rear) else -math.inf
+    return lo, hi
+
+
+def _bumper_distances(lo: float, hi: float, half_m: float) -> Tuple[float, float]:
+    """(front_m, rear_m) from the bumpers of the positions `_extremes` found."""
+    return max(lo - half_m, 0.0), max(-hi - half_m, 0.0)
+
+
+def _bounded_curvature(curvature_1_m: float, half_w_m: float) -> float:
+    """`curvature_1_m` bounded by 1 / `half_w_m`: the turning centre stays outside the lane."""
+    k_max = 1.0 / half_w_m
+    return min(max(curvature_1_m, -k_max), k_max)
+
+
 def lane_distances(
     points_xy: NDArray[Any],
     length_m: float,
@@ -352,38 +431,57 @@ def lane_distances(
     along the arc beyond the bumper, its offset from the lane's middle its distance from the
     arc, and the outer side widens by what the footprint's outer corners sweep beyond it.
     |κ| is bounded so that the turning centre stays outside the lane (1 / the lane's half
-    width); a point beyond half the circle counts in the part nearer to it along the arc.
-    κ = 0 (or |κ| < 1e-9, or NaN): the straight lanes, exactly."""
+    width, the widest of the points'); a point beyond half the circle counts in the part
+    nearer to it along the arc. κ = 0 (or |κ| < 1e-9, or NaN): the straight lanes, exactly."""
     if len(points_xy) == 0:
         return math.inf, math.inf
-    x = points_xy[:, 0]
-    y = points_xy[:, 1]
     half_w = 0.5 * width_m + side_margin_m
-    k_max = 1.0 / float(np.max(half_w))
-    k = min(max(curvature_1_m, -k_max), k_max)
-    half = 0.5 * length_m
-    if not abs(k) >= 1e-9:  # NaN too: straight
-        in_lane = np.abs(y) <= half_w
-        xl = x[in_lane]
-    else:
-        # Polar coordinates about the turning centre (0, 1/κ), written in κ so that nothing
-        # blows up as κ → 0 and float32 suffices: `inward` is the distance from the arc
-        # towards the centre, the arc length is only computed for the points in the lane.
-        ak = abs(k)
-        q = 1.0 - k * y
-        kx = k * x
-        inward = (2.0 * y - k * (x * x + y * y)) / (1.0 + np.sqrt(kx * kx + q * q))
-        if k < 0.0:
-            inward = -inward
-        b = 0.5 * width_m
-        sweep = half * half * ak / (math.hypot(1.0 + b * ak, half * ak) + 1.0 + b * ak)
-        in_lane = (inward <= half_w) & (inward >= -(half_w + sweep))  # the outer corners
-        xl = np.arctan2(ak * x[in_lane], q[in_lane]) / ak
-    front = xl[xl >= 0.0]
-    rear = xl[xl < 0.0]
-    front_m = max(float(np.minimum.reduce(front)) - half, 0.0) if len(front) else math.inf
-    rear_m = max(-float(np.maximum.reduce(rear)) - half, 0.0) if len(rear) else math.inf
-    return front_m, rear_m
+    k = _bounded_curvature(curvature_1_m, float(np.max(half_w)))
+    lanes = _Lanes(points_xy, length_m, width_m, k)
+    lo, hi = _extremes(lanes.along(lanes.inside(half_w)))
+    return _bumper_distances(lo, hi, lanes.half)
+
+
+def walking_lane_distances(
+    points_xy: NDArray[Any],
+    length_m: float,
+    width_m: float,
+    side_margin_m: float,
+    walking_side_margin_m: float,
+    walking: WalkingTest,
+    curvature_1_m: float = 0.0,
+) -> Tuple[float, float]:
+    """`lane_distances` with the lanes reaching `walking_side_margin_m` (≥ `side_margin_m`)
+    beyond the sides for the points `walking` finds walking and `side_margin_m` for the
+    others — the same result as `lane_distances` with those margins per point, but asking
+    `walking` only about the points where the answer can change it: those between the two
+    lanes' sides, and of them only those nearer along the lane than the nearest point of the
+    narrow lane (in front, and behind). Only when the curvature exceeds what the wide lanes
+    allow (1 / their half width) must it know whether any point walks at all (the bound is
+    taken from the widest lane in use)."""
+    if len(points_xy) == 0:
+        return math.inf, math.inf
+    narrow = 0.5 * width_m + side_margin_m
+    wide = 0.5 * width_m + walking_side_margin_m
+    if abs(curvature_1_m) > 1.0 / wide and not walking.any():
+        return lane_distances(points_xy, length_m, width_m, side_margin_m, curvature_1_m)
+    k = _bounded_curvature(curvature_1_m, wide)
+    lanes = _Lanes(points_xy, length_m, width_m, k)
+    in_narrow = lanes.inside(narrow)
+    lo, hi = _extremes(lanes.along(in_narrow))
+    between = lanes.inside(wide)
+    between &= ~in_narrow
+    if between.any():
+        ask = np.flatnonzero(between)
+        along = lanes.along(ask)
+        nearer = (along >= 0.0) & (along < lo)
+        nearer |= (along < 0.0) & (along > hi)
+        if nearer.any():
+            ask = ask[nearer]
+            along = along[nearer]
+            lo2, hi2 = _extremes(along[walking.of(ask)])
+            lo, hi = min(lo, lo2), max(hi, hi2)
+    return _bumper_distances(lo, hi, lanes.half)
 
 
 _CELL_KEY = 1 << 32
@@ -393,13 +491,11 @@ _NEAR_CELLS = np.array(
 _NEAR_CELLS.flags.writeable = False
 
 
-def occupied_cells(
-    points_xy: NDArray[Any], half_size_m: float, cell_m: float
-) -> Tuple[NDArray[Any], NDArray[Any]]:
-    """(centres (K, 2) of the cells of side `cell_m` of the square grid over ±`half_size_m`
-    that hold points, the index into them of each point's cell). No sort: a dense grid (80 ×
-    80 cells for the 4 × 4 m crop at 5 cm) is marked and read back."""
-    n = max(math.ceil(2.0 * half_size_m / cell_m), 1)
+def _cell_indices(
+    points_xy: NDArray[Any], half_size_m: float, cell_m: float, n: int
+) -> NDArray[Any]:
+    """The whole-number column and row (float64, (M, 2)) of each point's cell in the `n` × `n`
+    grid of side `cell_m` over ±`half_size_m`, points beyond it in the edge cells."""
     # In float64 (a float32 cloud would otherwise stay float32), in place: a few numpy calls
     # on a few hundred points, where each call costs more than its arithmetic.
     ij = np.add(points_xy, half_size_m, dtype=np.float64)
@@ -407,6 +503,31 @@ def occupied_cells(
     np.floor(ij, out=ij)
     np.maximum(ij, 0.0, out=ij)  # np.clip, without its Python wrapper
     np.minimum(ij, n - 1, out=ij)
+    return ij
+
+
+def _grid_size(half_size_m: float, cell_m: float) -> int:
+    return max(math.ceil(2.0 * half_size_m / cell_m), 1)
+
+
+def cell_centres(points_xy: NDArray[Any], half_size_m: float, cell_m: float) -> NDArray[Any]:
+    """The centre (float64, (M, 2)) of each point's cell of the grid of `occupied_cells`."""
+    ij = _cell_indices(points_xy, half_size_m, cell_m, _grid_size(half_size_m, cell_m))
+    ij += 0.5
+    ij *= cell_m
+    ij -= half_size_m
+    return ij
+
+
+def occupied_cells(
+    points_xy: NDArray[Any], half_size_m: float, cell_m: float
+) -> Tuple[NDArray[Any], NDArray[Any]]:
+    """(centres (K, 2) of the cells of side `cell_m` of the square grid over ±`half_size_m`
+    that hold points, the index into them of each point's cell). No sort: a dense grid (80 ×
+    80 cells for the 4 × 4 m crop at 5 cm) is marked and read back. The centres are
+    `cell_centres`' of the points, exactly."""
+    n = _grid_size(half_size_m, cell_m)
+    ij = _cell_indices(points_xy, half_size_m, cell_m, n)
     # Whole numbers below 2**53: the product with (n, 1) is exact.
     flat = (ij @ np.array((float(n), 1.0))).astype(np.int64)
     marked = np.zeros(n * n, dtype=bool)
@@ -431,6 +552,97 @@ def grid_cells(points_xy: NDArray[Any], cell_m: float) -> NDArray[Any]:
     return keys
 
 
+BEARING_BINS = 180
+"""Bearing sectors (2° each) of the free-space test in `walked_in`: at least one ray of any
+LIDAR with 180 rays or more per turn falls into each."""
+SECTOR_REACH = 2
+"""... and a place counts as seen free only if the sectors this many on either side of its
+own were (10° in all): a ray that slipped past the edge of something standing, a moving
+robot then sees that edge a little farther out, is no evidence that the place was free."""
+
+
+def _bearings(points_xy: NDArray[Any]) -> Tuple[NDArray[Any], NDArray[Any]]:
+    """(bearing sector (int64), range (float64)) of each point, seen from the origin."""
+    xy = points_xy.astype(np.float64, copy=False)
+    x = xy[:, 0]
+    y = xy[:, 1]
+    a = np.arctan2(y, x)
+    a += math.pi
+    a /= 2.0 * math.pi / BEARING_BINS
+    np.floor(a, out=a)
+    sector = a.astype(np.int64)
+    sector %= BEARING_BINS
+    return sector, np.hypot(x, y)
+
+
+class FreeSpace:
+    """What one scan saw, for the walking test: its points `earlier_xy` (base_link of that
+    scan, whose LIDAR sat at the origin) and the `tolerance_m` of `walked_in`. The sorted cell
+    keys of `unseen_points` and the nearest point per bearing window are made once, on first
+    use, and serve every later question."""
+
+    __slots__ = ("_keys", "_nearest", "earlier_xy", "tolerance_m")
+
+    def __init__(self, earlier_xy: NDArray[Any], tolerance_m: float) -> None:
+        self.earlier_xy = earlier_xy
+        self.tolerance_m = tolerance_m
+        self._keys: Optional[NDArray[Any]] = None
+        self._nearest: Optional[NDArray[Any]] = None
+
+    def unseen(self, points_xy: NDArray[Any]) -> NDArray[Any]:
+        """`unseen_points` of `points_xy` against this scan's points."""
+        n_earlier = len(self.earlier_xy)
+        if n_earlier == 0:
+            return np.ones(len(points_xy), dtype=bool)
+        if len(points_xy) == 0:
+            return np.zeros(0, dtype=bool)
+        cell = 0.5 * self.tolerance_m
+        earlier = self._keys
+        if earlier is None:
+            # Sorted, repeats kept: the leftmost match of a key is a match all the same.
+            earlier = self._keys = np.sort(grid_cells(self.earlier_xy, cell))
+        near = (grid_cells(points_xy, cell)[:, None] + _NEAR_CELLS).ravel()
+        at = np.searchsorted(earlier, near)
+        # A key beyond the largest: the largest, which is not it either.
+        np.minimum(at, n_earlier - 1, out=at)
+        hit = (earlier[at] == near).reshape(len(points_xy), len(_NEAR_CELLS))
+        unseen: NDArray[Any] = ~hit.any(axis=1)
+        return unseen
+
+    def _window_nearest(self) -> NDArray[Any]:
+        """Per bearing sector, the range of the nearest point in it and the `SECTOR_REACH`
+        sectors on either side (inf: none)."""
+        nearest = self._nearest
+        if nearest is None:
+            nearest = np.full(BEARING_BINS, np.inf)
+            if len(self.earlier_xy):
+                sector, distance = _bearings(self.earlier_xy)
+                np.minimum.at(nearest, sector, distance)
+                # The smallest over each sector's window, circularly: slices of a padded
+                # copy (a tenth of the time of stacking np.roll's copies).
+                pad = SECTOR_REACH
+                ring = np.concatenate((nearest[-pad:], nearest, nearest[:pad]))
+                nearest = ring[:BEARING_BINS].copy()
+                for j in range(1, 2 * pad + 1):
+                    np.minimum(nearest, ring[j : j + BEARING_BINS], out=nearest)
+            self._nearest = nearest
+        return nearest
+
+    def walked_in(self, points_xy: NDArray[Any], crop_half_size_m: float) -> NDArray[Any]:
+        """`walked_in` of `points_xy` against this scan's points."""
+        tolerance_m = self.tolerance_m
+        inner = crop_half_size_m - 2.2 * tolerance_m
+        size = np.abs(points_xy)
+        walked: NDArray[Any] = np.maximum(size[:, 0], size[:, 1]) <= inner
+        if not np.count_nonzero(walked):
+            return walked
+        k, r = _bearings(points_xy)
+        walked &= self._window_nearest()[k] > r + tolerance_m
+        if np.count_nonzero(walked):
+            walked[walked] = self.unseen(points_xy[walked])
+        return walked
+
+
 def unseen_points(
     points_xy: NDArray[Any], earlier_xy: NDArray[Any], tolerance_m: float
 ) -> NDArray[Any]:
@@ -439,31 +651,7 @@ def unseen_points(
     seen when an earlier point lies in one of the 5 × 5 cells around its own — so every
     earlier point within `tolerance_m` counts, and none farther than 2.12 × it.
     Sorting the cell keys is the whole cost (numpy only, no k-d tree)."""
-    if len(earlier_xy) == 0:
-        return np.ones(len(points_xy), dtype=bool)
-    if len(points_xy) == 0:
-        return np.zeros(0, dtype=bool)
-    cell = 0.5 * tolerance_m
-    # Sorted, repeats kept: the leftmost match of a key is a match all the same.
-    keys = grid_cells(np.concatenate((earlier_xy, points_xy)), cell)  # both in one go
-    n_earlier = len(earlier_xy)
-    earlier = np.sort(keys[:n_earlier])
-    near = (keys[n_earlier:, None] + _NEAR_CELLS).ravel()
-    at = np.searchsorted(earlier, near)
-    # A key beyond the largest: the largest, which is not it either.
-    np.minimum(at, n_earlier - 1, out=at)
-    hit = (earlier[at] == near).reshape(len(points_xy), len(_NEAR_CELLS))
-    unseen: NDArray[Any] = ~hit.any(axis=1)
-    return unseen
-
-
-BEARING_BINS = 180
-"""Bearing sectors (2° each) of the free-space test in `walked_in`: at least one ray of any
-LIDAR with 180 rays or more per turn falls into each."""
-SECTOR_REACH = 2
-"""... and a place counts as seen free only if the sectors this many on either side of its
-own were (10° in all): a ray that slipped past the edge of something standing, a moving
-robot then sees that edge a little farther out, is no evidence that the place was free."""
+    return FreeSpace(earlier_xy, tolerance_m).unseen(points_xy)
 
 
 def walked_in(
@@ -479,40 +667,126 @@ def walked_in(
     square), and (3) no earlier point lies within `tolerance_m` of it (`unseen_points`).
     Walls, boxes and people standing were there before; so were the surfaces of them that a
     moving robot only now sees — the earlier rays ended on them, or before them — while a
-    person who walked in stands where the earlier rays passed through."""
-    inner = crop_half_size_m - 2.2 * tolerance_m
-    size = np.abs(points_xy)
-    walked: NDArray[Any] = np.maximum(size[:, 0], size[:, 1]) <= inner
-    if not np.count_nonzero(walked):
+    person who walked in stands where the earlier rays passed through. Each point's answer
+    depends on it and the earlier cloud only (`FreeSpace` asks about a few at a time)."""
+    return FreeSpace(earlier_xy, tolerance_m).walked_in(points_xy, crop_half_size_m)
+
+
+class _Seen:
+    """A remembered scan for the walking test: its stamp, the robot's pose then and its
+    cropped points (teammates' too: they tell where the rays ended); their occupied cells
+    (`FreeSpace`) are made only when a later scan asks."""
+
+    __slots__ = ("_free", "points_xy", "pose", "stamp_s")
+
+    def __init__(self, stamp_s: float, pose: Pose, points_xy: NDArray[Any]) -> None:
+        self.stamp_s = stamp_s
+        self.pose = pose
+        self.points_xy = points_xy
+        self._free: Optional[FreeSpace] = None
+
+    def free_space(self, config: SafetyConfig) -> FreeSpace:
+        free = self._free
+        if free is None:
+            centres, _ = occupied_cells(
+                self.points_xy, config.crop_half_size_m, 0.5 * config.motion_tolerance_m
+            )
+            free = self._free = FreeSpace(centres, config.motion_tolerance_m)
+        return free
+
+
+class WalkingTest:
+    """Which points of one `ObstacleCloud` may belong to a walking person (module docstring,
+    5.), answered lazily: `of` tests only the points asked about (and remembers the answers),
+    `all` every point. A point walked in when its cell of the grid of `occupied_cells` (its
+    centre, taken to the earlier scan's frame) `walked_in` against the earlier scan's
+    occupied cells; teammates' points (those after the first `n_tested` of the cloud) never
+    walk, and with no earlier scan none does (no evidence of motion).
+
+    `cropped` are the scan's cropped points (base_link at its stamp); cloud point i < n_tested
+    is `cropped[rows[i]]` (`rows` None: `cropped[i]`; a boolean mask: its i-th True)."""
+
+    __slots__ = ("_all", "_config", "_cropped", "_earlier", "_flags", "_n", "_n_tested", "_rows")
+    _SMALL = 32
+    """Up to this many points are tested one by one, more grouped by their cells."""
+
+    def __init__(
+        self,
+        config: SafetyConfig,
+        n_points: int,
+        cropped: Optional[NDArray[Any]] = None,
+        rows: Optional[NDArray[Any]] = None,
+        n_tested: int = 0,
+        earlier: Optional[Tuple[_Seen, Pose]] = None,
+    ) -> None:
+        self._config = config
+        self._n = n_points
+        self._cropped = cropped
+        self._rows = rows
+        self._n_tested = n_tested
+        self._earlier = earlier if n_tested else None
+        self._flags: Optional[NDArray[Any]] = None  # per point: −1 not asked yet, 0, 1
+        self._all: Optional[NDArray[Any]] = None
+
+    def _test(self, points_xy: NDArray[Any]) -> NDArray[Any]:
+        assert self._earlier is not None
+        seen, shift = self._earlier
+        cfg = self._config
+        free = seen.free_space(cfg)
+        half, cell = cfg.crop_half_size_m, 0.5 * cfg.motion_tolerance_m
+        if len(points_xy) <= self._SMALL:
+            there = transform_points(shift, cell_centres(points_xy, half, cell))
+            return free.walked_in(there, half)
+        centres, group = occupied_cells(points_xy, half, cell)
+        walked: NDArray[Any] = free.walked_in(transform_points(shift, centres), half)[group]
         return walked
-    # Bearing sector and range of the earlier points and then of these, in one go.
-    xy = np.concatenate((earlier_xy, points_xy)).astype(np.float64, copy=False)
-    x = xy[:, 0]
-    y = xy[:, 1]
-    a = np.arctan2(y, x)
-    a += math.pi
-    a /= 2.0 * math.pi / BEARING_BINS
-    np.floor(a, out=a)
-    sector = a.astype(np.int64)
-    sector %= BEARING_BINS
-    distance = np.hypot(x, y)
-    n_earlier = len(earlier_xy)
-    nearest = np.full(BEARING_BINS, np.inf)
-    if n_earlier:
-        np.minimum.at(nearest, sector[:n_earlier], distance[:n_earlier])
-        # The smallest over each sector's window, circularly: slices of a padded copy (a
-        # tenth of the time of stacking np.roll's copies).
-        pad = SECTOR_REACH
-        ring = np.concatenate((nearest[-pad:], nearest, nearest[:pad]))
-        nearest = ring[:BEARING_BINS].copy()
-        for j in range(1, 2 * pad + 1):
-            np.minimum(nearest, ring[j : j + BEARING_BINS], out=nearest)
-    k = sector[n_earlier:]
-    r = distance[n_earlier:]
-    walked &= nearest[k] > r + tolerance_m
-    if np.count_nonzero(walked):
-        walked[walked] = unseen_points(points_xy[walked], earlier_xy, tolerance_m)
-    return walked
+
+    def _cropped_rows(self, which: Any) -> NDArray[Any]:
+        assert self._cropped is not None
+        rows = self._rows
+        if rows is None:
+            return self._cropped[which]
+        if rows.dtype == bool:
+            rows = self._rows = np.flatnonzero(rows)
+        picked: NDArray[Any] = self._cropped[rows[which]]
+        return picked
+
+    @property
+    def possible(self) -> bool:
+        """Whether any point may walk at all (False without an earlier scan)."""
+        return self._earlier is not None
+
+    def of(self, index: NDArray[Any]) -> NDArray[Any]:
+        """Whether each of the cloud's points `index` (int array) may be walking."""
+        if self._all is not None:
+            known: NDArray[Any] = self._all[index]
+            return known
+        if self._earlier is None:
+            return np.zeros(len(index), dtype=bool)
+        flags = self._flags
+        if flags is None:
+            flags = self._flags = np.full(self._n, -1, dtype=np.int8)
+            flags[self._n_tested :] = 0
+        todo = index[flags[index] < 0]
+        if len(todo):
+            flags[todo] = self._test(self._cropped_rows(todo))
+        answer: NDArray[Any] = flags[index] > 0
+        return answer
+
+    def all(self) -> NDArray[Any]:
+        """Whether each of the cloud's points may be walking."""
+        if self._all is None:
+            walking = np.zeros(self._n, dtype=bool)
+            if self._earlier is not None:
+                walking[: self._n_tested] = self._test(self._cropped_rows(slice(None)))
+            walking.flags.writeable = False
+            self._all = walking
+            self._flags = None
+        return self._all
+
+    def any(self) -> bool:
+        """Whether any point of the cloud may be walking."""
+        return self._earlier is not None and bool(self.all().any())
 
 
 def virtual_force(
@@ -572,9 +846,8 @@ class SafetyMonitor:
             raise ValueError("brake deceleration must be positive")
         self.cloud: Optional[ObstacleCloud] = None
         self.state = SafetyState()
-        self._seen: List[Tuple[float, Pose, NDArray[Any]]] = []
-        """(stamp, pose then, x, y in base_link then) of the recent clouds' obstacle points,
-        teammates excluded."""
+        self._seen: List[_Seen] = []
+        """The recent clouds, for the walking test (`_motion`)."""
         # Speed (signed) and path curvature the flags were last decided on; process_cloud
         # re-uses them.
         self._speed_m_s = 0.0
@@ -593,6 +866,8 @@ class SafetyMonitor:
             0.0,
             (math.inf, math.inf),
         )
+        """(points, side margin of walking points, curvature, lane distances) of the last
+        decision."""
         self._curvature_1_m = 0.0
 
     def limit_front(self, speed_m_s: float) -> float:
@@ -671,12 +946,9 @@ class SafetyMonitor:
                         point_counts = np.concatenate(
                             [counts.compress(is_other), counts.compress(anyone)]
                         )
-        walking = None
+        motion: Optional[WalkingTest] = None
         if cfg.person_speed_m_s > 0.0:
-            # Every cropped point, teammates' too, tells where the rays ended.
-            moved = self._walked_in(stamp_s, pose_at_stamp, cropped)
-            walking = np.zeros(len(points), dtype=bool)
-            walking[:n_others] = moved if is_other is None else moved[is_other]
+            motion = self._motion(stamp_s, pose_at_stamp, cropped, is_other, len(points), n_others)
         points.flags.writeable = False  # the cloud's points are shared with what it hands out
         self.cloud = cloud = ObstacleCloud(
             stamp_s,
@@ -685,52 +957,54 @@ class SafetyMonitor:
             points,
             n_input,
             n_masked,
-            walking=walking,
+            motion=motion,
             counts=point_counts,
         )
         points_now = self.points_at(pose_now)
         state = self._decide(
-            points_now, walking, self._speed_m_s, arrival_s - stamp_s, self._curvature_1_m
+            points_now, motion, self._speed_m_s, arrival_s - stamp_s, self._curvature_1_m
         )
         return ObstacleReport(
             stamp_s, arrival_s, state, cloud.expanded(points_now), n_input, n_masked
         )
 
-    def _walked_in(
-        self, stamp_s: float, pose_at_stamp: Optional[Pose], points_xy: NDArray[Any]
-    ) -> NDArray[Any]:
-        """Which of `points_xy` (base_link at the stamp) may be walking: their place was seen
-        free in the cloud `motion_window_s` earlier — the ray towards it went farther — and no
-        point of that cloud lay near them (see `walked_in`). None of them without a pose or an
-        earlier cloud: there is no evidence of motion (the robot stands then — it waits for
-        its first clouds and poses before the start). Remembers these points.
+    def _motion(
+        self,
+        stamp_s: float,
+        pose_at_stamp: Optional[Pose],
+        cropped: NDArray[Any],
+        is_other: Optional[NDArray[Any]],
+        n_points: int,
+        n_others: int,
+    ) -> WalkingTest:
+        """The walking test of a new cloud — its `n_others` first points are `cropped`'s
+        selected by `is_other` (None: all), the rest off-plan teammates' — against the cloud
+        `motion_window_s` earlier (see `walked_in`), and the new cloud remembered (all its
+        cropped points, teammates' too: they tell where the rays ended). Without a pose or
+        an earlier cloud nothing walks: there is no evidence of motion (the robot stands then
+        — it waits for its first clouds and poses before the start).
 
-        A LIDAR's column of beams hits a wall many times at one x, y: the test runs on the
-        occupied cells of a grid over the crop square (`occupied_cells`), once for all the
-        points in a cell (the benchmark's 131,072-point Ouster cloud keeps 36,481 points in
-        the crop, in 159 cells), and the clouds are remembered as their occupied cells."""
+        Nothing is computed here: `WalkingTest` tests a point when a stop lane asks about it,
+        and a remembered cloud's occupied cells are made when a later one is tested against
+        it. A LIDAR's column of beams hits a wall many times at one x, y: the test runs on
+        the occupied cells of a grid over the crop square (`occupied_cells`), once for all
+        the points in a cell (the benchmark's 131,072-point Ouster cloud keeps 36,481 points
+        in the crop, in 159 cells), and the clouds are remembered as their occupied cells."""
         cfg = self.config
         if pose_at_stamp is None:
             self._seen = []
-            return np.zeros(len(points_xy), dtype=bool)
-        centres, group = occupied_cells(
-            points_xy, cfg.crop_half_size_m, 0.5 * cfg.motion_tolerance_m
-        )
-        points_xy = centres
+            return WalkingTest(cfg, n_points)
         earlier = None
         for entry in self._seen:
-            if entry[0] <= stamp_s - cfg.motion_window_s + 1e-6:
+            if entry.stamp_s <= stamp_s - cfg.motion_window_s + 1e-6:
                 earlier = entry
         keep_from = stamp_s - 2.0 * cfg.motion_window_s
-        self._seen = [e for e in self._seen if keep_from <= e[0] < stamp_s]
-        self._seen.append((stamp_s, pose_at_stamp, points_xy))
+        self._seen = [e for e in self._seen if keep_from <= e.stamp_s < stamp_s]
+        self._seen.append(_Seen(stamp_s, pose_at_stamp, cropped))
         if earlier is None:
-            return np.zeros(len(group), dtype=bool)
-        _, earlier_pose, earlier_xy = earlier
-        there = transform_points(relative(earlier_pose, pose_at_stamp), points_xy)
-        walked = walked_in(there, earlier_xy, cfg.motion_tolerance_m, cfg.crop_half_size_m)
-        out: NDArray[Any] = walked[group]
-        return out
+            return WalkingTest(cfg, n_points)
+        shift = relative(earlier.pose, pose_at_stamp)
+        return WalkingTest(cfg, n_points, cropped, is_other, n_others, (earlier, shift))
 
     def points_at(self, pose_now: Optional[Pose]) -> NDArray[Any]:
         """The last cloud's obstacle points in base_link at `pose_now` (float32, (M, 2))."""
@@ -767,8 +1041,8 @@ class SafetyMonitor:
         age_s = 0.0
         if cloud is not None:
             age_s = (t_s if t_s is not None else cloud.arrival_s) - cloud.stamp_s
-        walking = None if cloud is None else cloud.walking
-        return self._decide(self.points_at(pose_now), walking, v_now_m_s, age_s, curvature_1_m)
+        motion = None if cloud is None else cloud.motion
+        return self._decide(self.points_at(pose_now), motion, v_now_m_s, age_s, curvature_1_m)
 
     def side_margin(self, age_s: float, speed_m_s: float = 0.0) -> float:
         """How far beyond the robot's sides the lanes reach for a cloud `age_s` old, at
@@ -783,7 +1057,7 @@ class SafetyMonitor:
     def _decide(
         self,
         points_now: NDArray[Any],
-        walking: Optional[NDArray[Any]],
+        motion: Optional[WalkingTest],
         v_m_s: float,
         age_s: float,
         curvature_1_m: float = 0.0,
@@ -794,25 +1068,32 @@ class SafetyMonitor:
             # Like the release distance, the lanes of a raised flag keep the width they had
             # when it was raised: a robot that stopped would speed up again and stop again.
             side_m = max(side_m, self.state.side_margin_m)
-        side: Any = cfg.side_margin_m
-        if walking is not None and walking.any():
-            # Walking people get the wide lanes; walls, boxes, people standing and teammates
-            # (whose motion their broadcasts tell) the fixed ones.
-            side = np.where(walking, side_m, cfg.side_margin_m)
+        # Walking people get the wide lanes; walls, boxes, people standing and teammates
+        # (whose motion their broadcasts tell) the fixed ones. The points_now of a cloud are
+        # the same array until the robot moves: a step right after the cloud's arrival asks
+        # again at the same pose (the simulator's steps do, every time).
+        if motion is not None and not motion.possible:
+            motion = None
+        wide_m = cfg.side_margin_m if motion is None else side_m
         known_points, known_side, known_k, known_lanes = self._lanes
-        if (
-            known_points is points_now
-            and not isinstance(side, np.ndarray)
-            and known_side == side
-            and known_k == curvature_1_m
-        ):
+        if known_points is points_now and known_side == wide_m and known_k == curvature_1_m:
             front_m, rear_m = known_lanes
         else:
-            front_m, rear_m = lane_distances(
-                points_now, self.length_m, self.width_m, side, curvature_1_m
-            )
-            if not isinstance(side, np.ndarray):  # per-point lanes are not remembered
-                self._lanes = (points_now, float(side), curvature_1_m, (front_m, rear_m))
+            if motion is None:
+                front_m, rear_m = lane_distances(
+                    points_now, self.length_m, self.width_m, wide_m, curvature_1_m
+                )
+            else:
+                front_m, rear_m = walking_lane_distances(
+                    points_now,
+                    self.length_m,
+                    self.width_m,
+                    cfg.side_margin_m,
+                    wide_m,
+                    motion,
+                    curvature_1_m,
+                )
+            self._lanes = (points_now, wide_m, curvature_1_m, (front_m, rear_m))
         front_limit = self.limit_front(max(v_m_s, 0.0))
         rear_limit = self.limit_rear(max(-v_m_s, 0.0))
         key = (self.v_max_m_s, self.brake_decel_m_s2)
