@@ -321,6 +321,16 @@ def _parse_operator(t_s: float, command: Union[str, OperatorCommand]) -> Operato
     return OperatorCommand(command.kind, at)
 
 
+SLEEP_FACTOR = 1.5
+"""How much faster than their top speeds two robots are taken to close the gap between
+them when `RobotRuntime._teammate_footprints` decides for how long to leave a far teammate
+out."""
+SLEEP_SLACK_M = 0.5
+"""How much nearer than its distance a far teammate is taken to be when `RobotRuntime.
+_teammate_footprints` decides for how long to leave it out (for noise in the poses and the
+spacing of its broadcasts)."""
+
+
 class RobotRuntime:
     """One robot executing its role of a plan (see the module docstring for the contract)."""
 
@@ -398,6 +408,9 @@ class RobotRuntime:
         """role → (length_m, width_m, squared reach distance)."""
         self._mate_motion: Dict[str, Tuple[float, float]] = {}
         """role → (top speed, top acceleration) of any point of its footprint."""
+        self._mate_asleep: Dict[str, Tuple[float, float, Pose]] = {}
+        """role → (stamp from, stamp until, anchor) of a far teammate's scans to leave it
+        out of (`_teammate_footprints`)."""
         for mate in plan.roles:
             spec = plan.robots[mate]
             radius = 0.5 * math.hypot(spec.length_m, spec.width_m)
@@ -407,6 +420,8 @@ class RobotRuntime:
                 spec.v_max_m_s + radius * spec.w_max_rad_s,
                 spec.a_max_m_s2 + radius * spec.alpha_max_rad_s2,
             )
+
+        self._mate_v_max = {mate: plan.robots[mate].v_max_m_s for mate in plan.roles}
 
     def _new_sync(self) -> StartSync:
         return StartSync(self.role, self.plan.roles, self.plan.digest, self.config.sync)
@@ -620,7 +635,15 @@ class RobotRuntime:
         time, plus the clock estimate's uncertainty, × the speed of its footprint around the
         broadcast (plus what its acceleration limits add over that time, at most its top
         speed). A teammate silent for `teammate_state_timeout_s`, or whose newest pose near
-        the stamp is that old, is not placed: it is an obstacle like any other."""
+        the stamp is that old, is not placed: it is an obstacle like any other.
+
+        Only teammates that can reach the crop square are placed, and a far one is not even
+        looked at again for a while: its centre found `gap` farther than that reach (less
+        `SLEEP_SLACK_M`), it is left out of the scans of the next gap / (`SLEEP_FACTOR` ×
+        (its top speed + ours)) seconds, less than both robots need to close the gap. So the
+        work per scan grows with the teammates near the robot, not with the fleet. A robot
+        whose poses jump farther than its top speed allows may thus be left out where the
+        full test would have placed it: then its points stay obstacles — the safe side."""
         if self.anchor is None or not self._teammates:
             return []
         anchor = self.anchor
@@ -629,7 +652,11 @@ class RobotRuntime:
         oldest = t_arrival - timeout
         here_plan = None if here is None else relative(anchor, here)
         out = []
+        asleep = self._mate_asleep
         for role, state in self._teammates.items():
+            nap = asleep.get(role)
+            if nap is not None and nap[0] <= stamp < nap[1] and nap[2] is anchor:
+                continue
             history = self._mate_poses.get(role)
             if history is None or state.t_s < oldest:
                 continue
@@ -646,11 +673,15 @@ class RobotRuntime:
             if dt > timeout:
                 continue
             length_m, width_m, far_sq = self._mate_reach[role]
+            top, accel = self._mate_motion[role]
             if here_plan is not None:
                 px, py = plan_pose[0] - here_plan[0], plan_pose[1] - here_plan[1]
                 if px * px + py * py > far_sq:
+                    gap = math.sqrt(px * px + py * py) - math.sqrt(far_sq) - SLEEP_SLACK_M
+                    if gap > 0.0:
+                        closing = SLEEP_FACTOR * (self._mate_v_max[role] + self.spec.v_max_m_s)
+                        asleep[role] = (stamp, stamp + gap / closing, anchor)
                     continue
-            top, accel = self._mate_motion[role]
             speed = top if rate is None else min(top, rate + accel * dt)
             pose = compose(anchor, plan_pose)
             out.append(TeammateFootprint(role, pose, length_m, width_m, speed * dt, state.on_plan))
