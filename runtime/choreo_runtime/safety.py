@@ -688,9 +688,13 @@ class _Seen:
     def free_space(self, config: SafetyConfig) -> FreeSpace:
         free = self._free
         if free is None:
-            centres, _ = occupied_cells(
-                self.points_xy, config.crop_half_size_m, 0.5 * config.motion_tolerance_m
-            )
+            half, cell = config.crop_half_size_m, 0.5 * config.motion_tolerance_m
+            if len(self.points_xy) <= WalkingTest.SMALL:
+                # Repeated cells change no answer of `FreeSpace`: it takes minima and looks
+                # keys up.
+                centres = cell_centres(self.points_xy, half, cell)
+            else:
+                centres, _ = occupied_cells(self.points_xy, half, cell)
             free = self._free = FreeSpace(centres, config.motion_tolerance_m)
         return free
 
@@ -707,8 +711,9 @@ class WalkingTest:
     is `cropped[rows[i]]` (`rows` None: `cropped[i]`; a boolean mask: its i-th True)."""
 
     __slots__ = ("_all", "_config", "_cropped", "_earlier", "_flags", "_n", "_n_tested", "_rows")
-    _SMALL = 32
-    """Up to this many points are tested one by one, more grouped by their cells."""
+    SMALL = 512
+    """Up to this many points are tested one by one, more grouped by their cells (a real
+    LIDAR's cloud holds thousands of points in a few hundred cells)."""
 
     def __init__(
         self,
@@ -734,7 +739,7 @@ class WalkingTest:
         cfg = self._config
         free = seen.free_space(cfg)
         half, cell = cfg.crop_half_size_m, 0.5 * cfg.motion_tolerance_m
-        if len(points_xy) <= self._SMALL:
+        if len(points_xy) <= self.SMALL:
             there = transform_points(shift, cell_centres(points_xy, half, cell))
             return free.walked_in(there, half)
         centres, group = occupied_cells(points_xy, half, cell)

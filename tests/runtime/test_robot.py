@@ -549,6 +549,29 @@ def test_a_teammates_footprint_grows_with_the_age_of_its_broadcast_pose():
     assert r1._teammate_footprints(t + 0.6, t + 0.6, here) == []
 
 
+def test_a_far_teammate_is_left_out_until_it_could_have_come_near():
+    _, world = side_by_side_world()
+    world.run_until_started()
+    r1 = world.robots["R1"].runtime
+    world.run_until(r1.sync.start_s + 3.0)
+    t = world.robots["R1"].outputs[-1].t_s
+    here = r1.history.at(t)
+    assert here is not None and len(r1._teammate_footprints(t, t, here)) == 1
+    # Seen from 20 m away R2 is far beyond the crop square: left out, and not looked at
+    # again for less than both robots need to close the gap at their top speeds.
+    far = (here[0] + 20.0, here[1], here[2])
+    assert r1._teammate_footprints(t, t, far) == []
+    since, until, _ = r1._mate_asleep["R2"]
+    v_max = r1.spec.v_max_m_s + world.robots["R2"].runtime.spec.v_max_m_s
+    assert since == t and 1.0 < until - t < (20.0 - 2.0 * math.sqrt(2.0)) / v_max
+    assert r1._teammate_footprints(t + 0.05, t + 0.05, here) == []  # asleep: not placed
+    assert len(r1._teammate_footprints(t - 0.05, t, here)) == 1  # before the nap: placed
+    world.run_until(until + 0.5)  # awake again: placed, and masked
+    t = world.robots["R1"].outputs[-1].t_s
+    assert len(r1._teammate_footprints(t, t, r1.history.at(t))) == 1
+    assert r1.last_report is not None and r1.last_report.n_teammate_masked > 0
+
+
 def test_the_same_teammate_without_its_state_broadcast_is_an_obstacle():
     _, world = side_by_side_world()
     r1 = world.robots["R1"].runtime

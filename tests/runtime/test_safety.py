@@ -22,6 +22,7 @@ from choreo_runtime.safety import (
     stop_distance,
     unseen_points,
     virtual_force,
+    walking_lane_distances,
 )
 
 LENGTH, WIDTH = 1.2, 0.6  # sim2d
@@ -415,3 +416,39 @@ def test_three_consecutive_pose_failures_are_a_fault():
     assert w.pose_failed("x") is None
     fault = w.pose_failed("lookup would require extrapolation")
     assert fault is not None and "3 times in a row" in fault and "extrapolation" in fault
+
+
+@pytest.mark.parametrize("n_wall", [60, 700])  # 700: more than WalkingTest.SMALL, by cells
+def test_the_lazy_walking_test_decides_as_testing_every_point_would(n_wall):
+    # A robot driving past a wall with people walking in: the lanes ask `WalkingTest.of`
+    # about a few points only, and decide exactly as the per-point margins of every point's
+    # walking flag (`lane_distances` with an array) do, at any curvature, speed and age.
+    rng = np.random.default_rng(11)
+    wall = [(x, 0.9, 0.5) for x in np.linspace(-1.9, 1.9, n_wall)]
+    for trial in range(20):
+        clouds = []
+        for k in range(4):
+            people = rng.uniform(-1.6, 1.6, size=(rng.integers(0, 30), 2))
+            pts = wall + [(x, y, 0.5) for x, y in people]
+            clouds.append((0.1 * k, (0.07 * k, 0.0, 0.01 * k), cloud(*pts)))
+        lazy, eager = monitor(), monitor()
+        for t, pose, pts in clouds:
+            lazy.process_cloud(t, t, pts, pose, pose)
+            eager.process_cloud(t, t, pts, pose, pose)
+        assert lazy.cloud is not None and eager.cloud is not None
+        motion = lazy.cloud.motion
+        walking = eager.cloud.walking
+        assert motion is not None and walking is not None
+        points = lazy.cloud.points_xy
+        assert motion.of(np.arange(len(points))).tolist() == walking.tolist()
+        for k in (0.0, 0.4, -1.3, 3.0, math.nan):
+            for wide in (0.4, 1.59):
+                margins = np.where(walking, wide, 0.15)
+                fresh = monitor()
+                for t, pose, pts in clouds:
+                    fresh.process_cloud(t, t, pts, pose, pose)
+                assert fresh.cloud is not None and fresh.cloud.motion is not None
+                got = walking_lane_distances(
+                    points, LENGTH, WIDTH, 0.15, wide, fresh.cloud.motion, k
+                )
+                assert got == lane_distances(points, LENGTH, WIDTH, margins, k), (trial, k)
