@@ -37,6 +37,15 @@ Obstacle detection (thesis §5.2), per cloud, all numpy over the whole cloud:
    Walls, boxes, people standing and the surfaces of them a moving robot only now sees keep
    the fixed lanes, so an empty room and a person standing beside the path stop nobody. A
    raised flag keeps the width its lanes had when it was raised, like the release distance.
+   The test runs only where it can change a decision (`WalkingTest`, `walking_lane_distances`):
+   on the points between the fixed and the widened lanes that lie nearer along them than the
+   nearest point of the fixed lanes — most scans ask about none — and an earlier cloud is
+   remembered as its cropped points, its occupied cells made when a later scan first asks.
+   The decisions are those of testing every point.
+
+Work per scan is bounded by what is near: teammates far beyond the crop square are not
+looked at again for a while (`RobotRuntime._teammate_footprints`), and the last cloud's
+shifted points and lane distances are kept for the control step right after it.
 
 When a stop actually holds the robot back, the `Announcer` says "Obstacle is too close, I have
 to stop" and then beeps every 3 s until the way is clear. The `Watchdog` turns three
