@@ -507,7 +507,7 @@ def _cell_indices(
     grid of side `cell_m` over ±`half_size_m`, points beyond it in the edge cells."""
     # In float64 (a float32 cloud would otherwise stay float32), in place: a few numpy calls
     # on a few hundred points, where each call costs more than its arithmetic.
-    ij = np.add(points_xy, half_size_m, dtype=np.float64)
+    ij: NDArray[Any] = np.add(points_xy, half_size_m, dtype=np.float64)
     ij /= cell_m
     np.floor(ij, out=ij)
     np.maximum(ij, 0.0, out=ij)  # np.clip, without its Python wrapper
@@ -759,7 +759,8 @@ class WalkingTest:
         assert self._cropped is not None
         rows = self._rows
         if rows is None:
-            return self._cropped[which]
+            every: NDArray[Any] = self._cropped[which]
+            return every
         if rows.dtype == bool:
             rows = self._rows = np.flatnonzero(rows)
         picked: NDArray[Any] = self._cropped[rows[which]]
