@@ -56,8 +56,11 @@ class LayeredScan:
                 )
             )
         self.points_xy = points
-        self.layer_z = z
+        # Own read-only copies: `_runs` remembers its answer for these very arrays.
+        self.layer_z = z.copy()
+        self.layer_z.flags.writeable = False
         self.layer_class = classes.astype(np.int64)
+        self.layer_class.flags.writeable = False
         self._cropped: Optional[Tuple[Tuple[float, float, float], Any]] = None
 
     @classmethod
@@ -132,9 +135,18 @@ class LayeredScan:
         by run). The same for every scan of a LIDAR, so remembered."""
         z = self.layer_z
         n_rays = self.points_xy.shape[0]
+        last = _LAST_RUNS[0]
+        if (
+            last is not None
+            and last[0] is z
+            and last[1] is self.layer_class
+            and last[2] == (min_height_m, max_height_m, n_rays)
+        ):
+            return last[3]  # the layers of the scans before (a fleet's share them)
         key = (z.tobytes(), self.layer_class.tobytes(), min_height_m, max_height_m, n_rays)
         known = _RUNS.get(key)
         if known is not None:
+            _LAST_RUNS[0] = (z, self.layer_class, (min_height_m, max_height_m, n_rays), known)
             return known
         band = z >= min_height_m
         band &= z <= max_height_m
@@ -156,8 +168,18 @@ class LayeredScan:
         if len(_RUNS) >= 64:
             _RUNS.clear()
         _RUNS[key] = runs
+        _LAST_RUNS[0] = (z, self.layer_class, (min_height_m, max_height_m, n_rays), runs)
         return runs
 
 
 _RUNS: Dict[Tuple[bytes, bytes, float, float, int], Tuple[NDArray[Any], NDArray[Any]]] = {}
 """`LayeredScan._runs` of the layer arrangements seen."""
+_LAST_RUNS: List[
+    Optional[
+        Tuple[
+            NDArray[Any], NDArray[Any], Tuple[float, float, int], Tuple[NDArray[Any], NDArray[Any]]
+        ]
+    ]
+] = [None]
+"""The last `_RUNS` answer with the (read-only) layer arrays it was for: the scans of a
+fleet share them, and a lookup by their bytes costs more than the crop's arithmetic."""

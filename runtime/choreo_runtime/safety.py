@@ -445,7 +445,8 @@ def lane_distances(
     if len(points_xy) == 0:
         return math.inf, math.inf
     half_w = 0.5 * width_m + side_margin_m
-    k = _bounded_curvature(curvature_1_m, float(np.max(half_w)))
+    widest = float(np.max(half_w)) if isinstance(half_w, np.ndarray) else float(half_w)
+    k = _bounded_curvature(curvature_1_m, widest)
     lanes = _Lanes(points_xy, length_m, width_m, k)
     lo, hi = _extremes(lanes.along(lanes.inside(half_w)))
     return _bumper_distances(lo, hi, lanes.half)
@@ -480,12 +481,12 @@ def walking_lane_distances(
     lo, hi = _extremes(lanes.along(in_narrow))
     between = lanes.inside(wide)
     between &= ~in_narrow
-    if between.any():
+    if np.count_nonzero(between):
         ask = np.flatnonzero(between)
         along = lanes.along(ask)
         nearer = (along >= 0.0) & (along < lo)
         nearer |= (along < 0.0) & (along > hi)
-        if nearer.any():
+        if np.count_nonzero(nearer):
             ask = ask[nearer]
             along = along[nearer]
             lo2, hi2 = _extremes(along[walking.of(ask)])
@@ -936,14 +937,18 @@ class SafetyMonitor:
                 cropped, pose_at_stamp, teammates, cfg.teammate_margin_m, cfg.crop_half_size_m
             )
             if inside is not None:
-                anyone = inside.any(axis=0)
+                anyone = np.logical_or.reduce(inside, axis=0)  # no Python wrapper
                 is_other = ~anyone
                 others = cropped.compress(is_other, axis=0)
                 n_others = len(others)
                 ignored_rows = [r for r, k in enumerate(index) if teammates[k].on_plan]
                 everyone_on_plan = len(ignored_rows) == len(index)
                 if ignored_rows:
-                    ignored = anyone if everyone_on_plan else inside[ignored_rows].any(axis=0)
+                    ignored = (
+                        anyone
+                        if everyone_on_plan
+                        else np.logical_or.reduce(inside[ignored_rows], axis=0)
+                    )
                     if counts is None:
                         n_masked = int(np.count_nonzero(ignored))
                     else:
@@ -1026,7 +1031,7 @@ class SafetyMonitor:
         cloud = self.cloud
         if cloud is None:
             return np.empty((0, 2), dtype=np.float32)
-        if cloud.pose_at_stamp is None or pose_now is None:
+        if cloud.pose_at_stamp is None or pose_now is None or len(cloud.points_xy) == 0:
             return cloud.points_xy
         known_cloud, known_pose, known_points = self._shifted
         if known_cloud is cloud and known_pose == pose_now and known_points is not None:
