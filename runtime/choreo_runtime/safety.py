@@ -876,14 +876,12 @@ class SafetyMonitor:
             None,
             None,
         )
-        self._lanes: Tuple[Optional[NDArray[Any]], float, float, Tuple[float, float]] = (
-            None,
-            0.0,
-            0.0,
-            (math.inf, math.inf),
-        )
-        """(points, side margin of walking points, curvature, lane distances) of the last
-        decision."""
+        self._lanes: Tuple[
+            Optional[NDArray[Any]], Optional[WalkingTest], float, float, Tuple[float, float]
+        ] = (None, None, 0.0, 0.0, (math.inf, math.inf))
+        """(points, their walking test, side margin of walking points, curvature, lane
+        distances) of the last decision. The test too: a `LayeredScan` handed over again
+        hands out the same points, for a cloud whose points may walk differently."""
         self._curvature_1_m = 0.0
 
     def limit_front(self, speed_m_s: float) -> float:
@@ -1095,8 +1093,13 @@ class SafetyMonitor:
         if motion is not None and not motion.possible:
             motion = None
         wide_m = cfg.side_margin_m if motion is None else side_m
-        known_points, known_side, known_k, known_lanes = self._lanes
-        if known_points is points_now and known_side == wide_m and known_k == curvature_1_m:
+        known_points, known_motion, known_side, known_k, known_lanes = self._lanes
+        if (
+            known_points is points_now
+            and known_motion is motion
+            and known_side == wide_m
+            and known_k == curvature_1_m
+        ):
             front_m, rear_m = known_lanes
         else:
             if motion is None:
@@ -1113,7 +1116,7 @@ class SafetyMonitor:
                     motion,
                     curvature_1_m,
                 )
-            self._lanes = (points_now, wide_m, curvature_1_m, (front_m, rear_m))
+            self._lanes = (points_now, motion, wide_m, curvature_1_m, (front_m, rear_m))
         front_limit = self.limit_front(max(v_m_s, 0.0))
         rear_limit = self.limit_rear(max(-v_m_s, 0.0))
         key = (self.v_max_m_s, self.brake_decel_m_s2)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from choreo_runtime.control import VelocityCommand
 from choreo_runtime.geometry import RuntimeInputError
+from choreo_runtime.layered import LayeredScan
 from choreo_runtime.safety import (
     STOP_SENTENCE,
     Announcer,
@@ -452,3 +453,18 @@ def test_the_lazy_walking_test_decides_as_testing_every_point_would(n_wall):
                     points, LENGTH, WIDTH, 0.15, wide, fresh.cloud.motion, k
                 )
                 assert got == lane_distances(points, LENGTH, WIDTH, margins, k), (trial, k)
+
+
+def test_a_layered_scan_handed_over_again_is_tested_for_walking_again():
+    # The same LayeredScan object twice (a simulator whose robots stand still hands it over
+    # again): its cropped points are the very same array, but the second time the earlier
+    # cloud saw the person there, so she no longer counts as walking in.
+    origin = (0.0, 0.0, 0.0)
+    person = np.array([[[HALF + 0.2, -(WIDTH / 2 + 0.5)]]], dtype=np.float32)
+    scan = LayeredScan(person, np.array([0.5], np.float32), [0])
+    nothing = LayeredScan(np.full((1, 1, 2), np.nan, np.float32), np.array([0.5], np.float32), [0])
+    m = monitor()
+    m.process_cloud(0.0, 0.0, nothing, origin, origin)
+    m.assess(origin, 0.7, t_s=0.0)  # at cruise speed: the wide lanes reach her
+    assert m.process_cloud(0.3, 0.3, scan, origin, origin).stop_front  # walked in
+    assert not m.process_cloud(0.6, 0.6, scan, origin, origin).stop_front  # stood there
