@@ -480,7 +480,7 @@ def walking_lane_distances(
     in_narrow = lanes.inside(narrow)
     lo, hi = _extremes(lanes.along(in_narrow))
     between = lanes.inside(wide)
-    between &= ~in_narrow
+    between ^= in_narrow  # the narrow lanes lie within the wide ones
     if np.count_nonzero(between):
         ask = np.flatnonzero(between)
         along = lanes.along(ask)
@@ -949,12 +949,13 @@ class SafetyMonitor:
                     )
                     if counts is None:
                         n_masked = int(np.count_nonzero(ignored))
-                    else:
+                    elif not everyone_on_plan:
                         n_masked = int(np.add.reduce(counts.compress(ignored)))
                 if everyone_on_plan:  # every teammate in reach is ignored: the others stay
                     points = others
                     if counts is not None:
                         point_counts = counts.compress(is_other)
+                        n_masked = int(np.add.reduce(counts) - np.add.reduce(point_counts))
                 else:
                     if ignored_rows:
                         anyone &= ~ignored
