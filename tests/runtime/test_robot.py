@@ -532,13 +532,18 @@ def test_a_teammate_off_its_slot_but_on_plan_is_masked_where_its_broadcasts_put_
     assert r1.last_report.n_teammate_masked > 0
 
 
-def test_a_teammates_footprint_grows_with_the_age_of_its_broadcast_pose():
+def three_seconds_in():
+    """(world, R1's runtime, its last step's time, its pose then) 3 s after the start."""
     _, world = side_by_side_world()
     world.run_until_started()
     r1 = world.robots["R1"].runtime
     world.run_until(r1.sync.start_s + 3.0)
     t = world.robots["R1"].outputs[-1].t_s
-    here = r1.history.at(t)
+    return world, r1, t, r1.history.at(t)
+
+
+def test_a_teammates_footprint_grows_with_the_age_of_its_broadcast_pose():
+    _, r1, t, here = three_seconds_in()
     (fresh,) = r1._teammate_footprints(t, t, here)
     (older,) = r1._teammate_footprints(t - 0.3, t, here)  # between broadcasts: ≤ 0.05 s off
     (stale,) = r1._teammate_footprints(t + 0.3, t + 0.3, here)  # 0.3 s after the newest
@@ -550,12 +555,7 @@ def test_a_teammates_footprint_grows_with_the_age_of_its_broadcast_pose():
 
 
 def test_a_far_teammate_is_left_out_until_it_could_have_come_near():
-    _, world = side_by_side_world()
-    world.run_until_started()
-    r1 = world.robots["R1"].runtime
-    world.run_until(r1.sync.start_s + 3.0)
-    t = world.robots["R1"].outputs[-1].t_s
-    here = r1.history.at(t)
+    world, r1, t, here = three_seconds_in()
     assert here is not None and len(r1._teammate_footprints(t, t, here)) == 1
     # Seen from 20 m away R2 is far beyond the crop square: left out, and not looked at
     # again for less than both robots need to close the gap at their top speeds.
