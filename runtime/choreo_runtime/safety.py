@@ -471,6 +471,9 @@ def walking_lane_distances(
     taken from the widest lane in use)."""
     if len(points_xy) == 0:
         return math.inf, math.inf
+    if not walking_side_margin_m >= side_margin_m:  # narrower for walking points: all asked
+        margins = np.where(walking.all(), walking_side_margin_m, side_margin_m)
+        return lane_distances(points_xy, length_m, width_m, margins, curvature_1_m)
     narrow = 0.5 * width_m + side_margin_m
     wide = 0.5 * width_m + walking_side_margin_m
     if abs(curvature_1_m) > 1.0 / wide and not walking.any():

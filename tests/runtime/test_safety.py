@@ -443,7 +443,7 @@ def test_the_lazy_walking_test_decides_as_testing_every_point_would(n_wall):
         points = lazy.cloud.points_xy
         assert motion.of(np.arange(len(points))).tolist() == walking.tolist()
         for k in (0.0, 0.4, -1.3, 3.0, math.nan):
-            for wide in (0.4, 1.59):
+            for wide in (0.4, 1.59, 0.05):  # 0.05: narrower for walking points
                 margins = np.where(walking, wide, 0.15)
                 fresh = monitor()
                 for t, pose, pts in clouds:
