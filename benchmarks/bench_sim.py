@@ -183,6 +183,10 @@ def breakdown(plan, world, until_s: float | None = None) -> dict[str, float]:
     try:
         sim = Simulation(plan, world, seed=1)
         sim.run(until_s=until_s)
+        # Contacts are worked out many periods at a time: the last ones when first read.
+        t0 = time.perf_counter()
+        _ = sim.contacts.contacts
+        spent["contacts"] += time.perf_counter() - t0
     finally:
         for owner, name, original in reversed(patched):
             setattr(owner, name, original)

@@ -1,13 +1,18 @@
 """Contacts and clearances between robot footprints and everything else, continuous in time.
 
-Every control period the footprints' distances to the other robots, the walls, the obstacles'
-edges and the spectators' circles are bounded cheaply from below (centre distances minus the
-footprints' half-diagonals). A distance is computed exactly (`choreolang.verify.footprint`, the
-verifier's geometry) only where the bound is below the smallest distance seen so far — so the
-reported minimum is exact at every control step — or where a contact is possible within the
-period: a distance can shrink by at most the sum of how far the two bodies moved, so if the
-distances at the period's start and end add up to more than that, the bodies cannot have
-touched in between. Only those pairs are checked at every kinematic sub-step.
+The footprints' distances to the other robots, the walls, the obstacles' edges and the
+spectators' circles are bounded cheaply from below (centre distances minus the footprints'
+half-diagonals). A distance is computed exactly (`choreolang.verify.footprint`, the verifier's
+geometry) only where the bound is below the smallest distance seen so far — so the reported
+minimum is exact at every control step — or where a contact is possible within the period: a
+distance can shrink by at most the sum of how far the two bodies moved, so if the distances at
+the period's start and end add up to more than that, the bodies cannot have touched in between.
+Only those pairs are checked at every kinematic sub-step.
+
+Nothing in the run depends on contacts (bodies do not push each other), so the periods are
+gathered and worked out many at once (`BATCH_PERIODS`), as arrays over periods × pairs; what
+is found is the same as period by period, and `contacts` and `clearance` are up to date
+whenever they are read.
 
 An obstacle that appears on top of a robot, or a robot that starts inside one or outside the
 room, is a contact at that instant.
@@ -95,6 +100,27 @@ def _point_segment_distance(
     return distance
 
 
+BATCH_PERIODS = 64
+"""Control periods gathered before their contacts and clearances are worked out together."""
+
+Touch = tuple[float, int, str, float, dict[str, float]]
+"""A contact found within a period: (time, robot, other body, relative speed, speeds)."""
+
+
+@dataclass(frozen=True)
+class _Period:
+    """One control period waiting to be accounted for."""
+
+    t0_s: float
+    motion: Motion
+    spectators_start: FloatArray
+    spectators_end: FloatArray
+    others: _Others
+    """The other bodies at the period's end."""
+    appeared: list[Touch]
+    """Robots inside a body that appeared at the period's start (or outside the room)."""
+
+
 class ContactMonitor:
     """Tracks the clearances of R robots and records contacts (see the module docstring)."""
 
@@ -114,20 +140,28 @@ class ContactMonitor:
         pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
         self.pair_a = np.array([p[0] for p in pairs], dtype=np.int64)
         self.pair_b = np.array([p[1] for p in pairs], dtype=np.int64)
-        self._half_diagonal_a = self.half_diagonal[self.pair_a]
-        self._half_diagonal_b = self.half_diagonal[self.pair_b]
-        self.clearance: dict[str, float] = {}
-        """Smallest distance seen per kind of neighbour: robots, walls, obstacles, spectators
-        (absent: there is none)."""
-        self.contacts: list[Contact] = []
+        self._pair_half_diagonals = (
+            self.half_diagonal[self.pair_a] + self.half_diagonal[self.pair_b]
+        )
+        self._clearance: dict[str, float] = {}
+        self._contacts: list[Contact] = []
         self._static: dict[tuple[bool, ...], _Others] = {}
         self._present: tuple[bool, ...] | None = None
-        self._prev_pairs: FloatArray | None = None
-        self._prev_others: FloatArray | None = None
-        # Which entries of _prev_pairs and _prev_others are exact distances (None: none).
-        self._prev_pairs_exact: NDArray[np.bool_] | None = None
-        self._prev_others_exact: NDArray[np.bool_] | None = None
+        self._pending: list[_Period] = []
         self._touching: set[tuple[str, str]] = set()
+
+    @property
+    def clearance(self) -> dict[str, float]:
+        """Smallest distance seen per kind of neighbour: robots, walls, obstacles, spectators
+        (absent: there is none)."""
+        self._account()
+        return self._clearance
+
+    @property
+    def contacts(self) -> list[Contact]:
+        """Every contact so far, as found (period by period)."""
+        self._account()
+        return self._contacts
 
     # --- the bodies -------------------------------------------------------------------------
 
@@ -172,27 +206,7 @@ class ContactMonitor:
             n,
         )
 
-    # --- bounds and exact distances ---------------------------------------------------------
-
-    def _pair_bounds(self, poses: FloatArray) -> FloatArray:
-        a, b = self.pair_a, self.pair_b
-        centre = np.hypot(poses[a, 0] - poses[b, 0], poses[a, 1] - poses[b, 1])
-        bound: FloatArray = centre - self._half_diagonal_a - self._half_diagonal_b
-        return bound
-
-    def _other_bounds(self, poses: FloatArray, others: _Others) -> FloatArray:
-        e = others.edge
-        d = _point_segment_distance(
-            poses[:, 0:1],
-            poses[:, 1:2],
-            others.start[:, 0],
-            others.start[:, 1],
-            e[:, 0],
-            e[:, 1],
-            others.safe_length_sq,
-        )
-        bound: FloatArray = d - self.half_diagonal[:, None] - others.radius[None, :]
-        return bound
+    # --- exact distances --------------------------------------------------------------------
 
     def _pair_exact(self, pa: FloatArray, pb: FloatArray, a: IntArray, b: IntArray) -> FloatArray:
         """Exact distances between the footprints of robots `a` at poses `pa` (n, ..., 3) and
@@ -244,8 +258,8 @@ class ContactMonitor:
         if values.size == 0:
             return
         value = float(values.min())
-        if value < self.clearance.get(kind, math.inf):
-            self.clearance[kind] = value
+        if value < self._clearance.get(kind, math.inf):
+            self._clearance[kind] = value
 
     def _note_kinds(self, others: _Others, segs: IntArray, values: FloatArray) -> None:
         """Note `values` (rows: the entries `segs` of `others`) under their kinds."""
@@ -255,7 +269,7 @@ class ContactMonitor:
         for code, kind in enumerate(KINDS):
             self._note(kind, values[others.kind[segs] == code])
 
-    # --- one period ------------------------------------------------------------------------
+    # --- the periods -----------------------------------------------------------------------
 
     def update(
         self,
@@ -265,69 +279,83 @@ class ContactMonitor:
         spectators_start: FloatArray,
         spectators_end: FloatArray,
     ) -> None:
-        """Account for one control period from `t0_s`: clearances at its end, contacts within."""
-        h = motion.period_s / motion.substeps
-        touching: set[tuple[str, str]] = set()
-        others = self._others(present, spectators_end)
+        """Account for one control period from `t0_s`: clearances at its end, contacts within
+        (worked out for many periods together; `contacts` and `clearance` are up to date
+        whenever read). `motion`'s arrays must not change afterwards."""
+        appeared: list[Touch] = []
         if present != self._present:
-            self._appeared(t0_s, motion.start, present, touching)
+            self._account()  # the periods with the bodies that were there
+            appeared = self._appeared(t0_s, motion.start, present)
             self._present = present
-            self._prev_others = None
-        # Robots that did not move at all (bit for bit): their exact distances to what did
-        # not move either are last period's, which are re-used rather than worked out again.
-        still = motion.stood_still()
-        if len(self.pair_a):
-            self._robot_pairs(t0_s, h, motion, touching, still)
-        if len(others.start):
-            self._robot_others(
-                t0_s, h, motion, others, spectators_start, spectators_end, touching, still
-            )
-        self._touching = touching
-
-    def _robot_pairs(
-        self,
-        t0: float,
-        h: float,
-        motion: Motion,
-        touching: set[tuple[str, str]],
-        still: NDArray[np.bool_],
-    ) -> None:
-        a, b = self.pair_a, self.pair_b
-        if self._prev_pairs is None:
-            self._prev_pairs = self._pair_bounds(motion.start)
-        prev = self._prev_pairs
-        bound = self._pair_bounds(motion.end)
-        reach = motion.reach_m[a] + motion.reach_m[b] + 1e-9
-        # Exact distances where the bound could set a new minimum or allow a contact.
-        need = (bound < self.clearance.get("robots", math.inf)) | (
-            self._prev_pairs + bound <= reach
+        others = self._others(present, spectators_end)
+        self._pending.append(
+            _Period(t0_s, motion, spectators_start, spectators_end, others, appeared)
         )
-        known = self._prev_pairs_exact
-        self._prev_pairs_exact = need
-        both_still = still[a] & still[b]
-        if known is not None:
-            same = need & known & both_still
-            if same.any():
-                bound[same] = prev[same]  # noted already
-                need = need & ~same
-        exact = np.nonzero(need)[0]
-        if len(exact):
-            ea, eb = a[exact], b[exact]
-            at_end = self._pair_exact(motion.end[ea], motion.end[eb], ea, eb)
-            self._note("robots", at_end)
-            bound[exact] = at_end
-        possible = self._prev_pairs + bound <= reach
-        self._prev_pairs = bound
-        suspects = np.nonzero(possible)[0]
-        if not len(suspects):
+        if len(self._pending) >= BATCH_PERIODS:
+            self._account()
+
+    def _account(self) -> None:
+        """Work out the pending periods: T periods, with the poses at their T + 1 ends."""
+        periods = self._pending
+        if not periods:
             return
-        ia, ib = a[suspects], b[suspects]
+        self._pending = []
+        poses = np.stack([periods[0].motion.start] + [p.motion.end for p in periods])
+        reach = np.stack([p.motion.reach_m for p in periods])  # (T, R)
+        found: list[list[Touch]] = [list(p.appeared) for p in periods]
+        if len(self.pair_a):
+            self._pairs(periods, poses, reach, found)
+        if len(periods[0].others.start):
+            self._bodies(periods, poses, reach, found)
+        for touches in found:
+            touching: set[tuple[str, str]] = set()
+            for t, i, other, relative, speeds in touches:
+                key = (self.roles[i], other)
+                if key in touching:
+                    continue
+                touching.add(key)
+                if key not in self._touching:  # else the same contact as in the last period
+                    self._contacts.append(Contact(t, self.roles[i], other, relative, speeds))
+            self._touching = touching
+
+    def _pairs(
+        self,
+        periods: list[_Period],
+        poses: FloatArray,
+        reach: FloatArray,
+        found: list[list[Touch]],
+    ) -> None:
+        """Robot–robot distances and contacts of `periods`."""
+        a, b = self.pair_a, self.pair_b
+        # Lower bounds: centre distance minus half-diagonals, (T + 1, P).
+        d = poses[:, a, :2] - poses[:, b, :2]
+        bound = np.hypot(d[..., 0], d[..., 1]) - self._pair_half_diagonals
+        moved = reach[:, a] + reach[:, b] + 1e-9  # (T, P)
+        # A distance can shrink by at most how far the two bodies moved: where the bounds at
+        # a period's start and end add up to more than that, the bodies did not touch.
+        near = bound[:-1] + bound[1:] <= moved
+        need = np.zeros(bound.shape, bool)
+        need[1:] = near | (bound[1:] < self._clearance.get("robots", math.inf))
+        need[:-1] |= near
+        t, p = np.nonzero(need)
+        at = self._pair_exact(poses[t, a[p]], poses[t, b[p]], a[p], b[p])
+        self._note("robots", at[t > 0])  # the period ends (the first start is none)
+        exact = np.zeros(bound.shape)
+        exact[t, p] = at
+        possible = near & (exact[:-1] + exact[1:] <= moved)
+        for n in np.flatnonzero(possible.any(axis=1)).tolist():
+            self._check_pairs(periods[n], np.flatnonzero(possible[n]), found[n])
+
+    def _check_pairs(self, period: _Period, suspects: IntArray, found: list[Touch]) -> None:
+        """Contacts of the pairs `suspects` within `period`, at every sub-step."""
+        motion = period.motion
+        h = motion.period_s / motion.substeps
+        ia, ib = self.pair_a[suspects], self.pair_b[suspects]
         sub_a, sub_b = motion.sub_poses(ia), motion.sub_poses(ib)
-        n = len(suspects)
         d = self._pair_exact(sub_a, sub_b, ia, ib)  # (n, K + 1)
         self._note("robots", d)
         vel_a, vel_b = motion.sub_velocities(ia), motion.sub_velocities(ib)
-        for p in range(n):
+        for p in range(len(suspects)):
             hits = np.nonzero(d[p] <= 0.0)[0]
             if not len(hits):
                 continue
@@ -339,55 +367,68 @@ class ContactMonitor:
                 self.roles[i]: abs(float(vel_a[p, k, 0])),
                 self.roles[j]: abs(float(vel_b[p, k, 0])),
             }
-            self._touch(touching, t0 + k * h, i, self.roles[j], float(np.hypot(*(va - vb))), speeds)
-
-    def _robot_others(
-        self,
-        t0: float,
-        h: float,
-        motion: Motion,
-        others: _Others,
-        spectators_start: FloatArray,
-        spectators_end: FloatArray,
-        touching: set[tuple[str, str]],
-        still: NDArray[np.bool_],
-    ) -> None:
-        n_static = len(others.start) - others.moving
-        if self._prev_others is None or self._prev_others.shape[1] != len(others.start):
-            start_others = self._others(self._present or (), spectators_start)
-            self._prev_others = self._other_bounds(motion.start, start_others)
-            self._prev_others_exact = None
-        bound = self._other_bounds(motion.end, others)
-        walked = np.zeros(len(others.start))
-        if others.moving:
-            walked[n_static:] = np.hypot(*(spectators_end - spectators_start).T)
-        reach = motion.reach_m[:, None] + walked[None, :] + 1e-9
-        best = np.array([self.clearance.get(k, math.inf) for k in KINDS])[others.kind]
-        need = (bound < best[None, :]) | (self._prev_others + bound <= reach)
-        known = self._prev_others_exact
-        # Re-use only among bodies that stand still (the same walls and obstacles as then).
-        self._prev_others_exact = None if others.moving else need
-        if known is not None and not others.moving:
-            same = need & known & still[:, None]
-            if same.any():
-                bound[same] = self._prev_others[same]  # noted already
-                need = need & ~same
-        robots, segs = np.nonzero(need)
-        if len(robots):
-            at_end = self._other_exact(
-                motion.end[robots],
-                robots,
-                others.start[segs],
-                others.end[segs],
-                others.radius[segs],
+            found.append(
+                (period.t0_s + k * h, i, self.roles[j], float(np.hypot(*(va - vb))), speeds)
             )
-            self._note_kinds(others, segs, at_end)
-            bound[robots, segs] = at_end
-        possible = self._prev_others + bound <= reach
-        self._prev_others = bound
-        robots, segs = np.nonzero(possible)
-        if not len(robots):
-            return
+
+    def _bodies(
+        self,
+        periods: list[_Period],
+        poses: FloatArray,
+        reach: FloatArray,
+        found: list[list[Touch]],
+    ) -> None:
+        """Distances and contacts of the robots and the other bodies in `periods` (the same
+        bodies throughout; spectators walk)."""
+        others = periods[0].others
+        n_static = len(others.start) - others.moving
+        e = others.edge  # the same at every end: spectators are points
+        if others.moving:
+            first = self._others(self._present or (), periods[0].spectators_start)
+            start = np.stack([first.start] + [p.others.start for p in periods])  # (T + 1, S, 2)
+            end = start.copy()
+            end[:, :n_static] = others.end[:n_static]
+            ax, ay = start[:, None, :, 0], start[:, None, :, 1]
+        else:
+            start = end = np.empty(0)
+            ax, ay = others.start[:, 0], others.start[:, 1]
+        # Lower bounds: centre to segment minus half-diagonal and radius, (T + 1, R, S).
+        centre = _point_segment_distance(
+            poses[..., 0:1], poses[..., 1:2], ax, ay, e[:, 0], e[:, 1], others.safe_length_sq
+        )
+        bound = centre - self.half_diagonal[:, None] - others.radius
+        moved = reach[:, :, None] + 1e-9  # (T, R, 1)
+        if others.moving:
+            walked = np.zeros((len(periods), len(others.start)))
+            walked[:, n_static:] = np.hypot(*(start[1:, n_static:] - start[:-1, n_static:]).T).T
+            moved = moved + walked[:, None, :]
+        near = bound[:-1] + bound[1:] <= moved
+        best = np.array([self._clearance.get(k, math.inf) for k in KINDS])[others.kind]
+        need = np.zeros(bound.shape, bool)
+        need[1:] = near | (bound[1:] < best)
+        need[:-1] |= near
+        t, r, s = np.nonzero(need)
+        if others.moving:
+            at = self._other_exact(poses[t, r], r, start[t, s], end[t, s], others.radius[s])
+        else:
+            at = self._other_exact(poses[t, r], r, others.start[s], others.end[s], others.radius[s])
+        later = t > 0
+        self._note_kinds(others, s[later], at[later])
+        exact = np.zeros(bound.shape)
+        exact[t, r, s] = at
+        possible = near & (exact[:-1] + exact[1:] <= moved)
+        for n in np.flatnonzero(possible.any(axis=(1, 2))).tolist():
+            robots, segs = np.nonzero(possible[n])
+            self._check_others(periods[n], robots, segs, found[n])
+
+    def _check_others(
+        self, period: _Period, robots: IntArray, segs: IntArray, found: list[Touch]
+    ) -> None:
+        """Contacts of robots `robots` with bodies `segs` within `period`, at every sub-step."""
+        motion, others = period.motion, period.others
+        spectators_start, spectators_end = period.spectators_start, period.spectators_end
+        h = motion.period_s / motion.substeps
+        n_static = len(others.start) - others.moving
         poses = motion.sub_poses(robots)  # (n, K + 1, 3)
         frac = np.arange(motion.substeps + 1) / motion.substeps
         start = np.repeat(others.start[segs][:, None, :], motion.substeps + 1, axis=1)
@@ -416,42 +457,21 @@ class ContactMonitor:
                 v_other = (spectators_end[walker] - spectators_start[walker]) / motion.period_s
                 speeds[name] = float(np.hypot(*v_other))
             relative = float(np.hypot(*(v_robot - v_other)))
-            self._touch(touching, t0 + k * h, i, name, relative, speeds)
+            found.append((period.t0_s + k * h, i, name, relative, speeds))
 
-    def _appeared(
-        self,
-        t0: float,
-        poses: FloatArray,
-        present: tuple[bool, ...],
-        touching: set[tuple[str, str]],
-    ) -> None:
+    def _appeared(self, t0: float, poses: FloatArray, present: tuple[bool, ...]) -> list[Touch]:
         """Robots inside an obstacle that is there now, or outside the room."""
         ws = self.world
         x, y = poses[:, 0], poses[:, 1]
+        touches: list[Touch] = []
         for obstacle, here in zip(ws.obstacles, present, strict=True):
             if here and obstacle.polygon is not None:
                 for i in np.nonzero(points_in_polygon(x, y, obstacle.polygon))[0]:
-                    self._touch(touching, t0, int(i), obstacle.name, 0.0, {})
+                    touches.append((t0, int(i), obstacle.name, 0.0, {}))
         if ws.room_polygon is not None and self._present is None:
             for i in np.nonzero(~points_in_polygon(x, y, ws.room_polygon))[0]:
-                self._touch(touching, t0, int(i), "wall", 0.0, {})
-
-    def _touch(
-        self,
-        touching: set[tuple[str, str]],
-        t: float,
-        i: int,
-        other: str,
-        relative_speed: float,
-        speeds: dict[str, float],
-    ) -> None:
-        key = (self.roles[i], other)
-        if key in touching:
-            return
-        touching.add(key)
-        if key in self._touching:
-            return  # the same contact as in the last period
-        self.contacts.append(Contact(t, self.roles[i], other, relative_speed, speeds))
+                touches.append((t0, int(i), "wall", 0.0, {}))
+        return touches
 
 
 def _velocity(pose: FloatArray, twist: FloatArray) -> FloatArray:
