@@ -411,22 +411,35 @@ def cast(
     if through.any():
         first[through] = 0
         count[through] = n_rays
-    pair = np.repeat(np.arange(len(count)), count)
-    ray = np.arange(len(pair)) - np.repeat(np.cumsum(count) - count - first, count)
-    ray %= n_rays
-    phi = heading[pair] + ray * delta
-    dx, dy = np.cos(phi), np.sin(phi)
-    ex, ey, ax, ay = ex[pair], ey[pair], ax[pair], ay[pair]
+    # Every robot's ray directions once, (R, N) twice over: a pair's rays [first, first +
+    # count) index them without wrapping around, and its hits land in rows of 2N rays that are
+    # folded onto N at the end.
+    phi = poses[:, 2:3] + np.arange(n_rays) * delta
+    twice = 2 * n_rays
+    cos_phi, sin_phi = np.cos(phi), np.sin(phi)
+    dir_x = np.concatenate([cos_phi, cos_phi], axis=1).reshape(-1)
+    dir_y = np.concatenate([sin_phi, sin_phi], axis=1).reshape(-1)
+    # One entry per (pair, ray): the ray's index among the robots' 2N, and the pair's
+    # segment (edge, start relative to the robot, and the cross product that gives t).
+    offset = np.cumsum(count) - count - first - r_idx * twice
+    flat = np.arange(int(count.sum())) - np.repeat(offset, count)
+    per_pair = np.stack([ex, ey, ax, ay, ax * ey - ay * ex])
+    ex, ey, ax, ay, cross = np.repeat(per_pair, count, axis=1)
+    dx, dy = dir_x[flat], dir_y[flat]
     denom = dx * ey - dy * ex
     parallel = np.abs(denom) < 1e-12
     denom[parallel] = 1.0
-    t = (ax * ey - ay * ex) / denom
+    t = cross / denom
     u = (ax * dy - ay * dx) / denom
     valid = ~parallel
     valid &= u >= -1e-9
     valid &= u <= 1.0 + 1e-9
     valid &= t > config.range_min_m
     valid &= t <= config.range_max_m
-    key = (r_idx[pair] * n_rays + ray) * n_classes + tables.height_class[s_idx[pair]]
-    np.minimum.at(ranges, key[valid], t[valid])
+    key = flat * n_classes
+    if n_classes > 1:
+        key += np.repeat(tables.height_class[s_idx], count)
+    folded = np.full((n_robots, twice, n_classes), np.inf)
+    np.minimum.at(folded.reshape(-1), key[valid], t[valid])
+    ranges = np.minimum(folded[:, :n_rays], folded[:, n_rays:])
     return Scan(poses, ranges.reshape(n_robots, n_rays, n_classes), heights, config)
