@@ -147,8 +147,10 @@ class Trace:
     roles: tuple[str, ...]
     t_s: list[float] = field(default_factory=list)
     poses: list[FloatArray] = field(default_factory=list)
-    slots: list[FloatArray] = field(default_factory=list)
-    plan_times: list[FloatArray] = field(default_factory=list)
+    slots: list[list[tuple[float, float, float]]] = field(default_factory=list)
+    """Per step, every robot's slot (x, y, θ; NaN before and after the plan)."""
+    plan_times: list[list[float]] = field(default_factory=list)
+    """Per step, every robot's plan time (NaN when it has none)."""
     commands: list[FloatArray] = field(default_factory=list)
     modes: list[list[int]] = field(default_factory=list)
     blocked: list[list[bool]] = field(default_factory=list)
@@ -273,6 +275,8 @@ class Simulation:
             )
         )
         self.offsets = np.array([float(clocks.get(r, 0.0)) for r in self.roles])
+        self._offsets = self.offsets.tolist()
+        """The offsets as floats (what the loop adds to true times)."""
         self.trace = Trace(self.roles)
         self.t_s = 0.0
         self.step_index = 0
@@ -287,6 +291,16 @@ class Simulation:
         self._role_index = {role: i for i, role in enumerate(self.roles)}
         self._teammates_of = [[r for r in self.roles if r != role] for role in self.roles]
         """Who a robot's broadcasts go to (never changed: the network keeps the lists)."""
+        self._to_teammates = {
+            id(mates): [
+                (self.runtimes[self._role_index[r]], self._offsets[self._role_index[r]])
+                for r in mates
+            ]
+            for mates in self._teammates_of
+        }
+        """A list of `_teammates_of` (by identity: it lives as long as the simulation) → those
+        robots' runtimes and clock offsets, in its order. A perfect network delivers every copy
+        of a broadcast at once, to that very list."""
         self.done_reason: str | None = None
 
     # --- clocks -----------------------------------------------------------------------------
@@ -304,7 +318,7 @@ class Simulation:
         """Advance the simulation by one control period."""
         cfg = self.config
         t = self.t_s
-        offsets = self.offsets
+        offsets = self._offsets
         wt = self.world_time(t)
         ws = self.world_state
         present = ws.present(wt)
@@ -387,27 +401,31 @@ class Simulation:
             role = self.roles[i]
             if self.world_state.lidar_silent(role, self.world_time(arrival)):
                 continue
-            off = self.offsets[i]
+            off = self._offsets[i]
             self.runtimes[i].on_cloud(arrival + off, stamp + off, cloud)
 
     def _deliver_messages(self, t: float) -> None:
         index = self._role_index
         runtimes = self.runtimes
+        offsets = self._offsets
+        teammates = self._to_teammates
         for arrival, _, msg, recipients in self.network.due_together(t):
+            known = teammates.get(id(recipients))
+            if known is None:  # some copies lost or late: one by one
+                known = [(runtimes[index[r]], offsets[index[r]]) for r in recipients]
             if isinstance(msg, SyncMessage):
-                for recipient in recipients:
-                    i = index[recipient]
-                    runtimes[i].on_sync_message(arrival + self.offsets[i], msg)
+                for rt, off in known:
+                    rt.on_sync_message(arrival + off, msg)
             else:
-                for recipient in recipients:
-                    runtimes[index[recipient]].on_teammate_state(msg)
+                for rt, _ in known:
+                    rt.on_teammate_state(msg)
 
     def _note_starts(self) -> None:
         for i, rt in enumerate(self.runtimes):
             role = rt.role
             start = rt.sync.start_s
             if start is not None and role not in self.trace.start_s:
-                true_start = start - float(self.offsets[i])
+                true_start = start - self._offsets[i]
                 self.trace.start_s[role] = true_start
                 if self.formation_start_s is None or true_start < self.formation_start_s:
                     self.formation_start_s = true_start
@@ -424,19 +442,15 @@ class Simulation:
         nan3 = (math.nan, math.nan, math.nan)
         tr.t_s.append(t)
         tr.poses.append(self.body.poses.copy())
-        tr.slots.append(np.array([o.record.slot or nan3 for o in outputs]))
+        records = [o.record for o in outputs]
+        tr.slots.append([r.slot or nan3 for r in records])
         tr.plan_times.append(
-            np.array(
-                [
-                    math.nan if o.record.plan_time_s is None else o.record.plan_time_s
-                    for o in outputs
-                ]
-            )
+            [math.nan if r.plan_time_s is None else r.plan_time_s for r in records]
         )
         tr.commands.append(commands)
-        tr.modes.append([MODE_CODE[o.record.mode] for o in outputs])
-        tr.blocked.append([o.record.blocked for o in outputs])
-        tr.held.append([o.record.held for o in outputs])
+        tr.modes.append([MODE_CODE[r.mode] for r in records])
+        tr.blocked.append([r.blocked for r in records])
+        tr.held.append([r.held for r in records])
         tr.spectators.append(spectators)
         tr.present.append(present)
 

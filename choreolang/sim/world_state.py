@@ -26,6 +26,10 @@ SPECTATOR_SIDES = 8
 with this many sides drawn around that circle (it is never seen thinner than it is)."""
 
 
+_NO_SPECTATORS = np.empty((0, 2))
+_NO_SPECTATORS.flags.writeable = False  # shared by every step of a world without spectators
+
+
 @dataclass(frozen=True)
 class ObstacleShape:
     """One obstacle's geometry as arrays: edges (E, 2) from `start` to `end`; `polygon` (P, 2)
@@ -94,7 +98,7 @@ class WorldState:
     def spectator_positions(self, plan_time_s: float) -> FloatArray:
         """(P, 2) positions of the spectators at `plan_time_s`."""
         if not self.world.spectators:
-            return np.empty((0, 2))
+            return _NO_SPECTATORS
         t = plan_time_s if math.isfinite(plan_time_s) else -1.0
         return np.array([s.positions_at(t)[0] for s in self.world.spectators])
 
