@@ -291,16 +291,18 @@ class Simulation:
         self._role_index = {role: i for i, role in enumerate(self.roles)}
         self._teammates_of = [[r for r in self.roles if r != role] for role in self.roles]
         """Who a robot's broadcasts go to (never changed: the network keeps the lists)."""
+        self._receivers = [
+            (rt.on_sync_message, rt.on_teammate_state, off)
+            for rt, off in zip(self.runtimes, self._offsets, strict=True)
+        ]
+        """Per robot: its runtime's message handlers and its clock offset."""
         self._to_teammates = {
-            id(mates): [
-                (self.runtimes[self._role_index[r]], self._offsets[self._role_index[r]])
-                for r in mates
-            ]
+            id(mates): [self._receivers[self._role_index[r]] for r in mates]
             for mates in self._teammates_of
         }
         """A list of `_teammates_of` (by identity: it lives as long as the simulation) → those
-        robots' runtimes and clock offsets, in its order. A perfect network delivers every copy
-        of a broadcast at once, to that very list."""
+        robots' `_receivers`, in its order. A perfect network delivers every copy of a
+        broadcast at once, to that very list."""
         self.done_reason: str | None = None
 
     # --- clocks -----------------------------------------------------------------------------
@@ -406,19 +408,18 @@ class Simulation:
 
     def _deliver_messages(self, t: float) -> None:
         index = self._role_index
-        runtimes = self.runtimes
-        offsets = self._offsets
+        receivers = self._receivers
         teammates = self._to_teammates
         for arrival, _, msg, recipients in self.network.due_together(t):
             known = teammates.get(id(recipients))
             if known is None:  # some copies lost or late: one by one
-                known = [(runtimes[index[r]], offsets[index[r]]) for r in recipients]
+                known = [receivers[index[r]] for r in recipients]
             if isinstance(msg, SyncMessage):
-                for rt, off in known:
-                    rt.on_sync_message(arrival + off, msg)
+                for on_sync, _, off in known:
+                    on_sync(arrival + off, msg)
             else:
-                for rt, _ in known:
-                    rt.on_teammate_state(msg)
+                for _, on_state, _ in known:
+                    on_state(msg)
 
     def _note_starts(self) -> None:
         for i, rt in enumerate(self.runtimes):

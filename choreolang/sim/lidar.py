@@ -278,8 +278,12 @@ class Scan:
         if n_classes == 0:
             none = np.empty((n_rays, 0, 2), np.float32)
             return [LayeredScan(none, np.empty(0, np.float32), []) for _ in range(n_robots)]
-        # Nearest surface at least as tall as each class: cumulative minimum from the tallest.
-        nearest = np.minimum.accumulate(self.ranges, axis=2).astype(np.float32)
+        # Nearest surface at least as tall as each class: cumulative minimum from the tallest
+        # (class by class: `np.minimum.accumulate` along so short an axis is slow).
+        accumulated = self.ranges.copy()
+        for h in range(1, n_classes):
+            np.minimum(accumulated[..., h - 1], accumulated[..., h], out=accumulated[..., h])
+        nearest = accumulated.astype(np.float32)
         nearest[np.isinf(nearest)] = np.nan
         z32, taller = _layers(tuple(self.heights_m.tolist()), self.config.layer_step_m)
         cos_t, sin_t = _ray_directions(n_rays)
@@ -316,6 +320,14 @@ def _layers(heights_m: tuple[float, ...], step_m: float) -> tuple[NDArray[np.flo
     z32.flags.writeable = False  # shared by every scan
     taller.flags.writeable = False
     return z32, taller
+
+
+@functools.lru_cache(maxsize=8)
+def _ray_offsets(n_rays: int) -> FloatArray:
+    """Angle of each ray from the robot's heading, k · 2π/N (as `cast` adds them)."""
+    offsets: FloatArray = np.arange(n_rays, dtype=np.float64) * (2.0 * math.pi / n_rays)
+    offsets.flags.writeable = False
+    return offsets
 
 
 @functools.lru_cache(maxsize=8)
@@ -370,9 +382,8 @@ def cast(
     n_rays = config.rays
     heights = height_classes(segments.height_m) if classes_m is None else classes_m
     n_classes = len(heights)
-    ranges = np.full(n_robots * n_rays * n_classes, np.inf)
     if n_robots == 0 or len(segments) == 0:
-        return Scan(poses, ranges.reshape(n_robots, n_rays, n_classes), heights, config)
+        return Scan(poses, np.full((n_robots, n_rays, n_classes), np.inf), heights, config)
     delta = 2.0 * math.pi / n_rays
     edge = segments.end - segments.start  # (S, 2)
     edge_sq = edge[:, 0] * edge[:, 0] + edge[:, 1] * edge[:, 1]
@@ -393,7 +404,7 @@ def cast(
     keep &= np.isfinite(edge_sq)[None, :]
     r_idx, s_idx = np.nonzero(keep)
     if len(r_idx) == 0:
-        return Scan(poses, ranges.reshape(n_robots, n_rays, n_classes), heights, config)
+        return Scan(poses, np.full((n_robots, n_rays, n_classes), np.inf), heights, config)
     ax, ay = qx[r_idx, s_idx], qy[r_idx, s_idx]
     ex, ey = edge[s_idx, 0], edge[s_idx, 1]
     angle_a = np.arctan2(ay, ax)
@@ -414,7 +425,7 @@ def cast(
     # Every robot's ray directions once, (R, N) twice over: a pair's rays [first, first +
     # count) index them without wrapping around, and its hits land in rows of 2N rays that are
     # folded onto N at the end.
-    phi = poses[:, 2:3] + np.arange(n_rays) * delta
+    phi = poses[:, 2:3] + _ray_offsets(n_rays)
     twice = 2 * n_rays
     cos_phi, sin_phi = np.cos(phi), np.sin(phi)
     dir_x = np.concatenate([cos_phi, cos_phi], axis=1).reshape(-1)
@@ -442,4 +453,4 @@ def cast(
     folded = np.full((n_robots, twice, n_classes), np.inf)
     np.minimum.at(folded.reshape(-1), key[valid], t[valid])
     ranges = np.minimum(folded[:, :n_rays], folded[:, n_rays:])
-    return Scan(poses, ranges.reshape(n_robots, n_rays, n_classes), heights, config)
+    return Scan(poses, ranges, heights, config)
