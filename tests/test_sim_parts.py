@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -315,6 +316,42 @@ def test_clearance_is_the_smallest_gap_seen_and_nothing_touches_when_apart():
     monitor = head_on(0.5, 1.0, 9)  # 0.9 s: 0.1 m apart
     assert monitor.contacts == []
     assert monitor.clearance["robots"] == pytest.approx(0.1, abs=1e-9)
+
+
+def wall_and_pair_run(read_every_period: bool):
+    """Three robots in a 10 × 8 m room for 150 periods (more than one batch): A and B overlap
+    standing, C drives into the wall x = 10 and on; what the monitor found (contacts read after
+    every period, or only at the end)."""
+    room = "[room]\noutline = [[0, 0], [10, 0], [10, 8], [0, 8]]\n[start]\nx_m = 5.0\ny_m = 4.0"
+    ws = WorldState(parse_world(f'version = 1\nname = "room"\n{room}'), ["A", "B", "C"])
+    body = Kinematics([(3.0, 4.0, 0.0), (3.5, 4.2, 0.3), (7.0, 2.0, 0.0)], half_diagonals_m=0.67)
+    monitor = ContactMonitor(["A", "B", "C"], np.full(3, 1.2), np.full(3, 0.6), ws)
+    none = np.empty((0, 2))
+    seen = []
+    for k in range(150):
+        motion = body.advance([(0.0, 0.0), (0.0, 0.0), (0.3, 0.0)], 0.1, 10)
+        monitor.update(0.1 * k, motion, (), none, none)
+        if read_every_period:
+            seen.append((list(monitor.contacts), dict(monitor.clearance)))
+    return monitor, seen
+
+
+def test_contacts_and_clearances_are_the_same_however_often_they_are_read():
+    batched, _ = wall_and_pair_run(False)
+    stepwise, seen = wall_and_pair_run(True)
+    assert batched.contacts == stepwise.contacts
+    assert batched.clearance == stepwise.clearance
+    # A touches B from the first period on, and C the wall once it reaches it: each one
+    # contact however long it lasts (across batches too).
+    assert [(c.a, c.b) for c in batched.contacts] == [("A", "B"), ("C", "wall")]
+    (ab, cw) = batched.contacts
+    assert ab.t_s == 0.0
+    assert cw.t_s == pytest.approx((10.0 - 0.6 - 7.0) / 0.3, abs=0.011)
+    assert batched.clearance["robots"] < 0 and batched.clearance["walls"] == 0.0  # crossing
+    # Read period by period, the contacts appear in time and clearances only ever shrink.
+    assert [len(contacts) for contacts, _ in seen][:2] == [1, 1]
+    walls = [c.get("walls", math.inf) for _, c in seen]
+    assert all(a >= b for a, b in itertools.pairwise(walls))
 
 
 def test_fleet_footprints_are_the_same_segments_as_one_off_footprints():
