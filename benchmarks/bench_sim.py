@@ -151,13 +151,16 @@ def timed_run(plan, world, repeats: int, until_s: float | None = None):
 
 
 def breakdown(plan, world, until_s: float | None = None) -> dict[str, float]:
-    """µs per control step spent in each part, from one instrumented run (the wrapping adds
-    a little overhead of its own; the shares are what counts)."""
+    """µs per control step spent in each part, from one instrumented run. Each wrapped call
+    costs a little outside its own timer too (calling the wrapper, the timers themselves):
+    that is measured on an empty function and given as "instrumentation", so that it does not
+    count as the simulator's (with 50 robots the runtimes are called 5,000 times a step)."""
     import choreolang.sim.contacts as contacts
     import choreolang.sim.engine as engine
     import choreolang.sim.lidar as lidar
 
     spent: collections.Counter[str] = collections.Counter()
+    calls: collections.Counter[str] = collections.Counter()
     patched = []
 
     def wrap(owner, name, label):
@@ -170,8 +173,22 @@ def breakdown(plan, world, until_s: float | None = None) -> dict[str, float]:
                 return original(*args, **kwargs)
             finally:
                 spent[label] += time.perf_counter() - t0
+                calls[label] += 1
 
         setattr(owner, name, timed)
+
+    class Empty:
+        def call(self, *args):
+            pass
+
+    wrap(Empty, "call", "empty")
+    empty, n_empty = Empty(), 20_000
+    t0 = time.perf_counter()
+    for _ in range(n_empty):
+        empty.call(1, 2)
+    outside = (time.perf_counter() - t0 - spent.pop("empty")) / n_empty
+    calls.pop("empty")
+    patched.clear()
 
     for method in ("on_pose", "on_cloud", "step", "on_teammate_state", "on_sync_message"):
         wrap(RobotRuntime, method, "runtime")
@@ -191,6 +208,8 @@ def breakdown(plan, world, until_s: float | None = None) -> dict[str, float]:
         for owner, name, original in reversed(patched):
             setattr(owner, name, original)
     steps = sim.step_index
+    inner = sum(n for label, n in calls.items() if label != "whole step")
+    spent["instrumentation (the timers themselves)"] = max(outside, 0.0) * inner
     return {label: seconds / steps * 1e6 for label, seconds in spent.items()}
 
 
