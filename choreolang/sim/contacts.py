@@ -148,6 +148,7 @@ class ContactMonitor:
         self._static: dict[tuple[bool, ...], _Others] = {}
         self._present: tuple[bool, ...] | None = None
         self._pending: list[_Period] = []
+        self._accounted = False
         self._touching: set[tuple[str, str]] = set()
 
     @property
@@ -291,7 +292,9 @@ class ContactMonitor:
         self._pending.append(
             _Period(t0_s, motion, spectators_start, spectators_end, others, appeared)
         )
-        if len(self._pending) >= BATCH_PERIODS:
+        if len(self._pending) >= BATCH_PERIODS or not self._accounted:
+            # The first period alone: until a smallest distance is known, every one is exact.
+            self._accounted = True
             self._account()
 
     def _account(self) -> None:
