@@ -164,6 +164,7 @@ def footprint_segments(
 
 
 _NEXT_CORNER = np.array([1, 2, 3, 0])
+_ACROSS = np.array([-1.0, 1.0])
 
 
 class Footprints:
@@ -176,13 +177,13 @@ class Footprints:
         self._owner = np.repeat(np.arange(n, dtype=np.int64), 4)
         self._facing = np.full(4 * n, -1, np.int64)
 
-    def _corners(self, poses: FloatArray) -> FloatArray:
-        c = np.cos(poses[:, 2])[:, None]
-        s = np.sin(poses[:, 2])[:, None]
-        lx, ly = self._local[..., 0], self._local[..., 1]
-        corners = np.empty_like(self._local)
-        corners[..., 0] = poses[:, 0:1] + c * lx - s * ly
-        corners[..., 1] = poses[:, 1:2] + s * lx + c * ly
+    def _corners(self, poses: FloatArray, out: FloatArray | None = None) -> FloatArray:
+        """(R, 4, 2) corners at `poses`: x + c·lx − s·ly, y + s·lx + c·ly (into `out`)."""
+        turn = np.empty((len(poses), 1, 2))
+        np.cos(poses[:, 2], out=turn[:, 0, 0])
+        np.sin(poses[:, 2], out=turn[:, 0, 1])
+        corners = np.add(poses[:, None, :2], self._local[..., 0:1] * turn, out=out)
+        corners += self._local[..., 1:2] * (turn[..., ::-1] * _ACROSS)  # −s·ly, c·ly
         return corners
 
     def segments(self, poses: FloatArray) -> Segments:
@@ -235,9 +236,8 @@ class FootprintsAfter:
 
     def at(self, poses: FloatArray) -> Segments:
         """The segments with the footprints at `poses` (valid until the next call)."""
-        corners = self._footprints._corners(poses)
         n = self._n_fixed
-        self._segments.start[n:] = corners.reshape(-1, 2)
+        corners = self._footprints._corners(poses, self._segments.start[n:].reshape(-1, 4, 2))
         self._segments.end[n:] = corners[:, _NEXT_CORNER].reshape(-1, 2)
         return self._segments
 
