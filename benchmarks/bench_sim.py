@@ -12,7 +12,8 @@ Prints, on the machine printed first:
 1. Listing 6.3 with its row gap widened to 2.0 m (4 robots, 256-ray LIDARs at 10 Hz, control at
    10 Hz) in examples/worlds/sim-thesis-6.3-wide.toml: simulated seconds per wall second of the
    stepping loop alone (best of N; target ≥ 200×), and where a step's time goes — in the
-   robots' own runtime (`choreo_runtime`, what every robot runs) and in the simulator.
+   robots' own runtime (`choreo_runtime`, what every robot runs) and in the simulator (the
+   instrumentation's own cost, measured on an empty function, on a row of its own).
 2. 50 robots with LIDARs (a 5 × 10 `grid`, rows 2.6 m apart, 1.6 m spacing, driving a gentle
    S) in a 60 × 40 m hall (target ≥ 5×).
 3. Ray casting: rays per second, and scans per second (cast + the layered scans the
