@@ -422,20 +422,17 @@ def cast(
     if through.any():
         first[through] = 0
         count[through] = n_rays
-    # Every robot's ray directions once, (R, N) twice over: a pair's rays [first, first +
-    # count) index them without wrapping around, and its hits land in rows of 2N rays that are
-    # folded onto N at the end.
+    # Every robot's ray directions once (R · N), not once per ray and segment.
     phi = poses[:, 2:3] + _ray_offsets(n_rays)
-    twice = 2 * n_rays
-    cos_phi, sin_phi = np.cos(phi), np.sin(phi)
-    dir_x = np.concatenate([cos_phi, cos_phi], axis=1).reshape(-1)
-    dir_y = np.concatenate([sin_phi, sin_phi], axis=1).reshape(-1)
-    # One entry per (pair, ray): the ray's index among the robots' 2N, and the pair's
-    # segment (edge, start relative to the robot, and the cross product that gives t).
-    offset = np.cumsum(count) - count - first - r_idx * twice
-    flat = np.arange(int(count.sum())) - np.repeat(offset, count)
-    per_pair = np.stack([ex, ey, ax, ay, ax * ey - ay * ex])
-    ex, ey, ax, ay, cross = np.repeat(per_pair, count, axis=1)
+    dir_x, dir_y = np.cos(phi).reshape(-1), np.sin(phi).reshape(-1)
+    # One entry per (pair, ray): the ray (its index among all robots' R · N), and the pair's
+    # segment — edge, start relative to the robot, and the cross product that gives t.
+    ray = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count - first, count)
+    ray %= n_rays
+    flat = ray + np.repeat(r_idx * n_rays, count)
+    cross = np.repeat(ax * ey - ay * ex, count)
+    ex, ey = np.repeat(ex, count), np.repeat(ey, count)
+    ax, ay = np.repeat(ax, count), np.repeat(ay, count)
     dx, dy = dir_x[flat], dir_y[flat]
     denom = dx * ey - dy * ex
     parallel = np.abs(denom) < 1e-12
@@ -450,7 +447,6 @@ def cast(
     key = flat * n_classes
     if n_classes > 1:
         key += np.repeat(tables.height_class[s_idx], count)
-    folded = np.full((n_robots, twice, n_classes), np.inf)
-    np.minimum.at(folded.reshape(-1), key[valid], t[valid])
-    ranges = np.minimum(folded[:, :n_rays], folded[:, n_rays:])
+    ranges = np.full((n_robots, n_rays, n_classes), np.inf)
+    np.minimum.at(ranges.reshape(-1), key[valid], t[valid])
     return Scan(poses, ranges, heights, config)
