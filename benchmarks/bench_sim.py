@@ -12,7 +12,8 @@ Prints, on the machine printed first:
 1. Listing 6.3 with its row gap widened to 2.0 m (4 robots, 256-ray LIDARs at 10 Hz, control at
    10 Hz) in examples/worlds/sim-thesis-6.3-wide.toml: simulated seconds per wall second of the
    stepping loop alone (best of N; target ≥ 200×), and where a step's time goes — in the
-   robots' own runtime (`choreo_runtime`, what every robot runs) and in the simulator.
+   robots' own runtime (`choreo_runtime`, what every robot runs) and in the simulator (the
+   instrumentation's own cost, measured on an empty function, on a row of its own).
 2. 50 robots with LIDARs (a 5 × 10 `grid`, rows 2.6 m apart, 1.6 m spacing, driving a gentle
    S) in a 60 × 40 m hall (target ≥ 5×).
 3. Ray casting: rays per second, and scans per second (cast + the layered scans the
@@ -151,13 +152,16 @@ def timed_run(plan, world, repeats: int, until_s: float | None = None):
 
 
 def breakdown(plan, world, until_s: float | None = None) -> dict[str, float]:
-    """µs per control step spent in each part, from one instrumented run (the wrapping adds
-    a little overhead of its own; the shares are what counts)."""
+    """µs per control step spent in each part, from one instrumented run. Each wrapped call
+    costs a little outside its own timer too (calling the wrapper, the timers themselves):
+    that is measured on an empty function and given as "instrumentation", so that it does not
+    count as the simulator's (with 50 robots the runtimes are called 5,000 times a step)."""
     import choreolang.sim.contacts as contacts
     import choreolang.sim.engine as engine
     import choreolang.sim.lidar as lidar
 
     spent: collections.Counter[str] = collections.Counter()
+    calls: collections.Counter[str] = collections.Counter()
     patched = []
 
     def wrap(owner, name, label):
@@ -170,8 +174,22 @@ def breakdown(plan, world, until_s: float | None = None) -> dict[str, float]:
                 return original(*args, **kwargs)
             finally:
                 spent[label] += time.perf_counter() - t0
+                calls[label] += 1
 
         setattr(owner, name, timed)
+
+    class Empty:
+        def call(self, *args):
+            pass
+
+    wrap(Empty, "call", "empty")
+    empty, n_empty = Empty(), 20_000
+    t0 = time.perf_counter()
+    for _ in range(n_empty):
+        empty.call(1, 2)
+    outside = (time.perf_counter() - t0 - spent.pop("empty")) / n_empty
+    calls.pop("empty")
+    patched.clear()
 
     for method in ("on_pose", "on_cloud", "step", "on_teammate_state", "on_sync_message"):
         wrap(RobotRuntime, method, "runtime")
@@ -183,10 +201,16 @@ def breakdown(plan, world, until_s: float | None = None) -> dict[str, float]:
     try:
         sim = Simulation(plan, world, seed=1)
         sim.run(until_s=until_s)
+        # Contacts are worked out many periods at a time: the last ones when first read.
+        t0 = time.perf_counter()
+        _ = sim.contacts.contacts
+        spent["contacts"] += time.perf_counter() - t0
     finally:
         for owner, name, original in reversed(patched):
             setattr(owner, name, original)
     steps = sim.step_index
+    inner = sum(n for label, n in calls.items() if label != "whole step")
+    spent["instrumentation (the timers themselves)"] = max(outside, 0.0) * inner
     return {label: seconds / steps * 1e6 for label, seconds in spent.items()}
 
 

@@ -164,6 +164,7 @@ def footprint_segments(
 
 
 _NEXT_CORNER = np.array([1, 2, 3, 0])
+_ACROSS = np.array([-1.0, 1.0])
 
 
 class Footprints:
@@ -176,13 +177,13 @@ class Footprints:
         self._owner = np.repeat(np.arange(n, dtype=np.int64), 4)
         self._facing = np.full(4 * n, -1, np.int64)
 
-    def _corners(self, poses: FloatArray) -> FloatArray:
-        c = np.cos(poses[:, 2])[:, None]
-        s = np.sin(poses[:, 2])[:, None]
-        lx, ly = self._local[..., 0], self._local[..., 1]
-        corners = np.empty_like(self._local)
-        corners[..., 0] = poses[:, 0:1] + c * lx - s * ly
-        corners[..., 1] = poses[:, 1:2] + s * lx + c * ly
+    def _corners(self, poses: FloatArray, out: FloatArray | None = None) -> FloatArray:
+        """(R, 4, 2) corners at `poses`: x + c·lx − s·ly, y + s·lx + c·ly (into `out`)."""
+        turn = np.empty((len(poses), 1, 2))
+        np.cos(poses[:, 2], out=turn[:, 0, 0])
+        np.sin(poses[:, 2], out=turn[:, 0, 1])
+        corners = np.add(poses[:, None, :2], self._local[..., 0:1] * turn, out=out)
+        corners += self._local[..., 1:2] * (turn[..., ::-1] * _ACROSS)  # −s·ly, c·ly
         return corners
 
     def segments(self, poses: FloatArray) -> Segments:
@@ -235,9 +236,8 @@ class FootprintsAfter:
 
     def at(self, poses: FloatArray) -> Segments:
         """The segments with the footprints at `poses` (valid until the next call)."""
-        corners = self._footprints._corners(poses)
         n = self._n_fixed
-        self._segments.start[n:] = corners.reshape(-1, 2)
+        corners = self._footprints._corners(poses, self._segments.start[n:].reshape(-1, 4, 2))
         self._segments.end[n:] = corners[:, _NEXT_CORNER].reshape(-1, 2)
         return self._segments
 
@@ -278,8 +278,12 @@ class Scan:
         if n_classes == 0:
             none = np.empty((n_rays, 0, 2), np.float32)
             return [LayeredScan(none, np.empty(0, np.float32), []) for _ in range(n_robots)]
-        # Nearest surface at least as tall as each class: cumulative minimum from the tallest.
-        nearest = np.minimum.accumulate(self.ranges, axis=2).astype(np.float32)
+        # Nearest surface at least as tall as each class: cumulative minimum from the tallest
+        # (class by class: `np.minimum.accumulate` along so short an axis is slow).
+        accumulated = self.ranges.copy()
+        for h in range(1, n_classes):
+            np.minimum(accumulated[..., h - 1], accumulated[..., h], out=accumulated[..., h])
+        nearest = accumulated.astype(np.float32)
         nearest[np.isinf(nearest)] = np.nan
         z32, taller = _layers(tuple(self.heights_m.tolist()), self.config.layer_step_m)
         cos_t, sin_t = _ray_directions(n_rays)
@@ -316,6 +320,14 @@ def _layers(heights_m: tuple[float, ...], step_m: float) -> tuple[NDArray[np.flo
     z32.flags.writeable = False  # shared by every scan
     taller.flags.writeable = False
     return z32, taller
+
+
+@functools.lru_cache(maxsize=8)
+def _ray_offsets(n_rays: int) -> FloatArray:
+    """Angle of each ray from the robot's heading, k · 2π/N (as `cast` adds them)."""
+    offsets: FloatArray = np.arange(n_rays, dtype=np.float64) * (2.0 * math.pi / n_rays)
+    offsets.flags.writeable = False
+    return offsets
 
 
 @functools.lru_cache(maxsize=8)
@@ -370,9 +382,8 @@ def cast(
     n_rays = config.rays
     heights = height_classes(segments.height_m) if classes_m is None else classes_m
     n_classes = len(heights)
-    ranges = np.full(n_robots * n_rays * n_classes, np.inf)
     if n_robots == 0 or len(segments) == 0:
-        return Scan(poses, ranges.reshape(n_robots, n_rays, n_classes), heights, config)
+        return Scan(poses, np.full((n_robots, n_rays, n_classes), np.inf), heights, config)
     delta = 2.0 * math.pi / n_rays
     edge = segments.end - segments.start  # (S, 2)
     edge_sq = edge[:, 0] * edge[:, 0] + edge[:, 1] * edge[:, 1]
@@ -393,7 +404,7 @@ def cast(
     keep &= np.isfinite(edge_sq)[None, :]
     r_idx, s_idx = np.nonzero(keep)
     if len(r_idx) == 0:
-        return Scan(poses, ranges.reshape(n_robots, n_rays, n_classes), heights, config)
+        return Scan(poses, np.full((n_robots, n_rays, n_classes), np.inf), heights, config)
     ax, ay = qx[r_idx, s_idx], qy[r_idx, s_idx]
     ex, ey = edge[s_idx, 0], edge[s_idx, 1]
     angle_a = np.arctan2(ay, ax)
@@ -411,22 +422,31 @@ def cast(
     if through.any():
         first[through] = 0
         count[through] = n_rays
-    pair = np.repeat(np.arange(len(count)), count)
-    ray = np.arange(len(pair)) - np.repeat(np.cumsum(count) - count - first, count)
+    # Every robot's ray directions once (R · N), not once per ray and segment.
+    phi = poses[:, 2:3] + _ray_offsets(n_rays)
+    dir_x, dir_y = np.cos(phi).reshape(-1), np.sin(phi).reshape(-1)
+    # One entry per (pair, ray): the ray (its index among all robots' R · N), and the pair's
+    # segment — edge, start relative to the robot, and the cross product that gives t.
+    ray = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count - first, count)
     ray %= n_rays
-    phi = heading[pair] + ray * delta
-    dx, dy = np.cos(phi), np.sin(phi)
-    ex, ey, ax, ay = ex[pair], ey[pair], ax[pair], ay[pair]
+    flat = ray + np.repeat(r_idx * n_rays, count)
+    cross = np.repeat(ax * ey - ay * ex, count)
+    ex, ey = np.repeat(ex, count), np.repeat(ey, count)
+    ax, ay = np.repeat(ax, count), np.repeat(ay, count)
+    dx, dy = dir_x[flat], dir_y[flat]
     denom = dx * ey - dy * ex
     parallel = np.abs(denom) < 1e-12
     denom[parallel] = 1.0
-    t = (ax * ey - ay * ex) / denom
+    t = cross / denom
     u = (ax * dy - ay * dx) / denom
     valid = ~parallel
     valid &= u >= -1e-9
     valid &= u <= 1.0 + 1e-9
     valid &= t > config.range_min_m
     valid &= t <= config.range_max_m
-    key = (r_idx[pair] * n_rays + ray) * n_classes + tables.height_class[s_idx[pair]]
-    np.minimum.at(ranges, key[valid], t[valid])
-    return Scan(poses, ranges.reshape(n_robots, n_rays, n_classes), heights, config)
+    key = flat * n_classes
+    if n_classes > 1:
+        key += np.repeat(tables.height_class[s_idx], count)
+    ranges = np.full((n_robots, n_rays, n_classes), np.inf)
+    np.minimum.at(ranges.reshape(-1), key[valid], t[valid])
+    return Scan(poses, ranges, heights, config)
