@@ -125,6 +125,8 @@ def check_pose(name: str, x_m: float, y_m: float, theta_rad: float) -> Pose:
 
 def check_time(name: str, t_s: float) -> float:
     """`t_s` as a float, or RuntimeInputError naming `name` if it is not a finite number."""
+    if type(t_s) is float and t_s - t_s == 0.0:  # the usual case: finite (inf − inf is nan)
+        return t_s
     try:
         value = float(t_s)
     except (TypeError, ValueError):
@@ -171,11 +173,13 @@ class PoseHistory:
             else:
                 self._times.insert(i, t_s)
                 self._poses.insert(i, pose)
-        cutoff = self._times[-1] - self.horizon_s
-        drop = bisect.bisect_left(self._times, cutoff)
-        # Keep one sample before the cutoff so that instants right at the horizon interpolate.
-        if drop > 1:
-            del self._times[: drop - 1]
+        times = self._times
+        cutoff = times[-1] - self.horizon_s
+        # Keep one sample before the cutoff so that instants right at the horizon interpolate:
+        # drop the samples before the last one older than the cutoff, if there are any.
+        if len(times) > 1 and times[1] < cutoff:
+            drop = bisect.bisect_left(times, cutoff)
+            del times[: drop - 1]
             del self._poses[: drop - 1]
 
     @property

@@ -360,8 +360,9 @@ class RobotRuntime:
             + cfg.release_margin_m
         )
         """How far ahead the stop lanes matter: the bumper plus the release distance."""
-        self._lane_kappas: Optional[NDArray[Any]] = None
-        """`lane_curvatures` every `LANE_STEP_S` of plan time, made on first use."""
+        self._lane_kappas: Optional[List[float]] = None
+        """`lane_curvatures` every `LANE_STEP_S` of plan time, made on first use (a list:
+        one element is read per step, which a list gives faster than an array)."""
         self.watchdog = Watchdog(cfg.lidar_timeout_s, cfg.max_pose_failures, cfg.pose_timeout_s)
         self.announcer = Announcer(cfg.beep_period_s)
         self.lag = LagPredictor(self.config.actuator_lag_s)
@@ -375,6 +376,9 @@ class RobotRuntime:
         self.run_record: List[StepRecord] = []
         self.last_report: Optional[ObstacleReport] = None
         self._teammates: Dict[str, RobotState] = {}
+        self._mate_holds: Dict[str, RobotState] = {}
+        """The teammates in `_teammates` whose latest state carries a hold (the formation
+        hold looks at these every step; a large fleet has many teammates and few holds)."""
         self._mate_poses: Dict[str, PoseHistory] = {}
         """role → its broadcast poses in the plan frame, by their stamps in our clock."""
         self._pending: List[RuntimeEvent] = []
@@ -465,22 +469,30 @@ class RobotRuntime:
             raise RuntimeInputError(
                 "teammate state must be a RobotState, got {}".format(type(msg).__name__)
             )
-        if msg.role == self.role or msg.role not in self._mate_reach:  # every plan role
+        role = msg.role
+        if role == self.role or role not in self._mate_reach:  # every plan role
             return
-        check_time("teammate state t_s", msg.t_s)
-        for name, value in (("hold_from_s", msg.hold_from_s), ("resume_at_s", msg.resume_at_s)):
-            if value is not None:
-                check_time("teammate state " + name, value)
-        known = self._teammates.get(msg.role)
-        if known is None or msg.t_s >= known.t_s:
-            self._teammates[msg.role] = msg
-        if msg.plan_pose is not None:
-            pose_t = msg.t_s if msg.pose_t_s is None else check_time("pose_t_s", msg.pose_t_s)
-            history = self._mate_poses.get(msg.role)
+        t_s = check_time("teammate state t_s", msg.t_s)
+        hold_from = msg.hold_from_s
+        if hold_from is not None:
+            check_time("teammate state hold_from_s", hold_from)
+        if msg.resume_at_s is not None:
+            check_time("teammate state resume_at_s", msg.resume_at_s)
+        known = self._teammates.get(role)
+        if known is None or t_s >= known.t_s:
+            self._teammates[role] = msg
+            if hold_from is not None:
+                self._mate_holds[role] = msg
+            elif known is not None and known.hold_from_s is not None:
+                del self._mate_holds[role]
+        plan_pose = msg.plan_pose
+        if plan_pose is not None:
+            pose_t = t_s if msg.pose_t_s is None else check_time("pose_t_s", msg.pose_t_s)
+            history = self._mate_poses.get(role)
             if history is None:
-                radius = 0.5 * math.hypot(*self._mate_reach[msg.role][:2])
-                history = self._mate_poses[msg.role] = PoseHistory(1.0, radius)
-            history.add(pose_t, msg.plan_pose)
+                radius = 0.5 * math.hypot(*self._mate_reach[role][:2])
+                history = self._mate_poses[role] = PoseHistory(1.0, radius)
+            history.add(pose_t, plan_pose)
 
     def on_sync_message(self, t: float, msg: SyncMessage) -> None:
         """A sync message received at `t`."""
@@ -675,14 +687,17 @@ class RobotRuntime:
         sync_message = self._synchronise(t, pose)
         held = self._formation_hold(t)
 
+        # The clock changes only above (start, hold): this is plan time for the whole step.
         plan_time = self.plan_time(t)
         slot: Optional[Pose] = None
         if self.anchor is not None:
             pose_plan_time = plan_time if pose_t == t else self.plan_time(pose_t)
             slot = self.slot_world(pose_plan_time or 0.0)
+        running = self.mode == Mode.RUNNING
         desired = STOP
-        if self.mode == Mode.RUNNING and pose is not None and slot is not None:
-            desired = self._follow(t, pose_t, pose, slot)
+        if running and pose is not None and slot is not None:
+            assert plan_time is not None  # running: the clock has started
+            desired = self._follow(t, pose_t, pose, slot, plan_time)
 
         safety_state = NO_OBSTACLE
         if pose is not None:
@@ -691,13 +706,15 @@ class RobotRuntime:
             v_now = last_v if abs(last_v) >= abs(v_meas) else v_meas
             safety_state = self.safety.assess(pose, v_now, t, self._path_curvature(plan_time))
         command, blocked = gate(desired, safety_state)
-        if self.mode != Mode.RUNNING:
+        if not running:
             command, blocked = STOP, False
         self._update_hold(t, desired, blocked, safety_state)
         events = self._pending
         self._pending = []
         events.extend(self.announcer.update(t, blocked))
-        events.extend(self._plan_events(t))
+        if running:
+            assert plan_time is not None
+            events.extend(self._plan_events(t, plan_time))
         self._last_command = command
         self.lag.sent(t, command)
 
@@ -744,10 +761,12 @@ class RobotRuntime:
         along); 0 — straight lanes — unless running."""
         if self.mode != Mode.RUNNING or plan_time is None:
             return 0.0
-        if self._lane_kappas is None:
-            self._lane_kappas = lane_curvatures(self.plan, self.role, self._lane_reach_m)
+        kappas = self._lane_kappas
+        if kappas is None:
+            kappas = lane_curvatures(self.plan, self.role, self._lane_reach_m).tolist()
+            self._lane_kappas = kappas
         k = round(plan_time / LANE_STEP_S)
-        return float(self._lane_kappas[min(max(k, 0), len(self._lane_kappas) - 1)])
+        return kappas[0 if k < 0 else min(k, len(kappas) - 1)]
 
     # --- the formation hold ---------------------------------------------------------------
 
@@ -755,9 +774,8 @@ class RobotRuntime:
         """Every known hold, ours and the teammates' latest: (plan time it freezes at, our
         clock time it ends or None while it lasts)."""
         out = [] if self._hold is None else [self._hold]
-        for role, state in self._teammates.items():
-            if state.hold_from_s is None:
-                continue
+        for role, state in self._mate_holds.items():
+            assert state.hold_from_s is not None
             resume = state.resume_at_s
             if resume is not None:
                 estimate = self.sync.clock_estimate(role)
@@ -859,9 +877,11 @@ class RobotRuntime:
         assert pose is not None  # a robot never proposes without a pose
         return compose(pose, inverse(self.spec.start_pose))
 
-    def _follow(self, t: float, pose_t: float, pose: Pose, slot: Pose) -> VelocityCommand:
-        """The follower's command towards `slot` (the slot at the pose's time, `pose_t`)."""
-        pt_now = self.clock.time_at(t)
+    def _follow(
+        self, t: float, pose_t: float, pose: Pose, slot: Pose, pt_now: float
+    ) -> VelocityCommand:
+        """The follower's command towards `slot` (the slot at the pose's time, `pose_t`);
+        `pt_now` is plan time at `t`."""
         force = (0.0, 0.0)
         if self.follower.name == "thesis":
             force = self.safety.force(pose)  # the obstacles push where the robot is
@@ -896,11 +916,9 @@ class RobotRuntime:
             command = VelocityCommand(0.0, command.omega_rad_s)
         return command
 
-    def _plan_events(self, t: float) -> List[RuntimeEvent]:
-        """The plan's `say` events for our role whose time has come."""
-        if self.mode != Mode.RUNNING:
-            return []
-        now = self.clock.time_at(t)
+    def _plan_events(self, t: float, now: float) -> List[RuntimeEvent]:
+        """The plan's `say` events for our role whose time has come by plan time `now` (at
+        `t`, running)."""
         since = self._events_done_to
         if since is None:
             since = -1.0  # events at plan time 0 are due at the start

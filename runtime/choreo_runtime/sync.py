@@ -101,6 +101,20 @@ class SyncMessage:
     protocol: int = PROTOCOL_VERSION
     """The sender's runtime protocol version (`PROTOCOL_VERSION` of its runtime)."""
 
+    def echoes_of(self, role: str) -> Tuple[Echo, ...]:
+        """The echoes of `role`'s messages, in order (one, from a well-formed sender). A
+        broadcast reaches every robot of the formation, and each looks for its own echo: the
+        index by role is made on the first call and kept on the message (not a field: it
+        takes no part in comparisons), so that every recipient finds its echo at once."""
+        try:
+            index: Dict[str, Tuple[Echo, ...]] = self.__dict__["_echo_index"]
+        except KeyError:
+            index = {}
+            for echo in self.echoes:
+                index[echo.role] = (*index.get(echo.role, ()), echo)
+            object.__setattr__(self, "_echo_index", index)
+        return index.get(role, ())
+
 
 @dataclass(frozen=True)
 class SyncConfig:
@@ -137,6 +151,17 @@ class SyncPhase:
     AGREED = "agreed"
     STARTED = "started"
     REFUSED = "refused"
+
+
+def _recount(counts: Dict[_V, int], old: Optional[_V], new: _V) -> None:
+    """One robot's value changed from `old` (None: not heard before) to `new`."""
+    if old is not None:
+        left = counts[old] - 1
+        if left:
+            counts[old] = left
+        else:
+            del counts[old]
+    counts[new] = counts.get(new, 0) + 1
 
 
 def _short(digest: str) -> str:
@@ -192,6 +217,14 @@ class StartSync:
         # after a change: a large fleet delivers many messages per step and most change nothing.
         self._verdict: Optional[Tuple[Tuple[str, ...], str]] = None
         self._verdict_stale = False
+        # What decides whether there is a verdict at all, kept as the messages arrive so that
+        # a message costs the same however many robots there are: how many robots (ourselves
+        # included) hold each digest and each protocol, which peers' clocks are in violation,
+        # and how many peers have given enough clock samples.
+        self._digest_counts: Dict[str, int] = {digest: 1}
+        self._protocol_counts: Dict[int, int] = {PROTOCOL_VERSION: 1}
+        self._clock_bad: Set[str] = set()
+        self._sampled_enough = 0
         self.hold_reason: Optional[str] = None
 
     # --- inputs ---------------------------------------------------------------------------
@@ -224,19 +257,22 @@ class StartSync:
             self._peers_started.add(sender)
         if self.phase == SyncPhase.STARTED:
             return  # our echoes still help the others; nothing else can change our course
-        if self._digests.get(sender) != msg.digest:
+        old_digest = self._digests.get(sender)
+        if old_digest != msg.digest:
             self._digests[sender] = msg.digest
+            _recount(self._digest_counts, old_digest, msg.digest)
             self._verdict_stale = True
-        if self._protocols.get(sender) != protocol:
+        old_protocol = self._protocols.get(sender)
+        if old_protocol != protocol:
             self._protocols[sender] = protocol
+            _recount(self._protocol_counts, old_protocol, protocol)
             self._verdict_stale = True
         if msg.proposal_s is not None and sender not in self._proposals:
             self._proposals[sender] = check_time("sync proposal", msg.proposal_s)
         if msg.refusal:
             self._peer_refusals[sender] = msg.refusal
-        for echo in msg.echoes:
-            if echo.role == self.role:
-                self._clock_sample(sender, echo.sent_at_s, echo.received_at_s, sent, t_s)
+        for echo in msg.echoes_of(self.role):
+            self._clock_sample(sender, echo.sent_at_s, echo.received_at_s, sent, t_s)
         self._advance(t_s)
 
     def _clock_sample(self, peer: str, t1: float, t2: float, t3: float, t4: float) -> None:
@@ -244,10 +280,18 @@ class StartSync:
         if not all(math.isfinite(v) for v in (t1, t2, t3)) or round_trip < -1e-6:
             return  # not a reply to anything we sent: ignore rather than trust
         offset = 0.5 * ((t2 - t1) + (t3 - t4))
-        self._samples[peer] = self._samples.get(peer, 0) + 1
+        samples = self._samples[peer] = self._samples.get(peer, 0) + 1
+        if samples == self.config.min_clock_samples:
+            self._sampled_enough += 1
         best = self._best.get(peer)
         if best is None or round_trip < best[0]:
-            self._best[peer] = (max(round_trip, 0.0), offset)
+            uncertain = max(round_trip, 0.0)
+            self._best[peer] = (uncertain, offset)
+            # `_clock_problem`'s test, on the same numbers as its `clock_estimate`
+            if abs(offset) - 0.5 * uncertain > self.config.clock_tolerance_s:
+                self._clock_bad.add(peer)
+            else:
+                self._clock_bad.discard(peer)
             self._verdict_stale = True
 
     def refuse(self, reason: str) -> None:
@@ -291,16 +335,17 @@ class StartSync:
     def _advance(self, t_s: float) -> None:
         if self.phase == SyncPhase.STARTED:
             return
-        if self.refusal is not None:
+        if self._refuses():
             self.phase = SyncPhase.REFUSED
             return
         cfg = self.config
         if self.phase == SyncPhase.NETWORK_TEST:
-            ready = all(self._samples.get(p, 0) >= cfg.min_clock_samples for p in self.peers)
+            ready = self._sampled_enough == len(self.peers) or cfg.min_clock_samples <= 0
             if ready and self.hold_reason is None:
                 self.proposal_s = t_s + cfg.start_delay_s
                 self.phase = SyncPhase.PROPOSED
-        if self.phase == SyncPhase.PROPOSED and all(p in self._proposals for p in self.peers):
+        # only peers' proposals are kept: all are in when there are as many as peers
+        if self.phase == SyncPhase.PROPOSED and len(self._proposals) == len(self.peers):
             assert self.proposal_s is not None
             start = max([self.proposal_s] + [self._proposals[p] for p in self.peers])
             if t_s > start + cfg.late_start_tolerance_s:
@@ -344,8 +389,26 @@ class StartSync:
             return None
         return ClockEstimate(best[1], 0.5 * best[0], self._samples[peer])
 
+    def _has_problem(self) -> bool:
+        """Whether there is a verdict (`_current_verdict` is not None), without making it:
+        the robots heard so far differ in digest or protocol, or a clock is in violation."""
+        return (
+            len(self._digest_counts) > 1 or len(self._protocol_counts) > 1 or bool(self._clock_bad)
+        )
+
+    def _refuses(self) -> bool:
+        """Whether `refusal` is not None (before the start), without making its text."""
+        return (
+            self._local_refusal is not None
+            or self._has_problem()
+            or self._late_refusal is not None
+            or bool(self._peer_refusals)
+        )
+
     def _current_verdict(self) -> Optional[Tuple[Tuple[str, ...], str]]:
-        if self._verdict_stale:
+        if not self._has_problem():
+            return None
+        if self._verdict_stale or self._verdict is None:
             self._verdict = (
                 self._digest_problem() or self._protocol_problem() or self._clock_problem()
             )
