@@ -35,12 +35,13 @@ from typing import Deque, Optional, Protocol, Tuple
 
 from .geometry import Pose, arc, compose, relative, to_frame
 from .plan_types import RobotSpec
+from .records import record
 
 CONTROLLERS = ("tracking", "thesis")
 """Names accepted by `make_controller`; the first is the default."""
 
 
-@dataclass(frozen=True)
+@record
 class VelocityCommand:
     """A body-frame velocity command: forward speed (m/s, negative = reverse) and turn rate
     (rad/s, positive = counter-clockwise). What goes to `/nav/cmd_vel` as linear.x/angular.z."""
@@ -72,7 +73,7 @@ class Limits:
         )
 
 
-@dataclass(frozen=True)
+@record
 class Reference:
     """What the slot does: its pose in the robot's world frame at the instant of the robot's
     pose measurement, and its forward speed and turn rate for feed-forward (taken half a

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from bisect import bisect_right
+from functools import partial
 from typing import Any, Callable, List, Tuple
 
 import numpy as np
@@ -329,8 +330,9 @@ def track_station(
     """The station σ of an own-track slot: Φ_d(σ) = Φ_d(λ) − Δs with Φ_d(s) = s − d·θ(s).
 
     `heading_at(s)` gives the path's (theta, kappa) at s (theta unwrapped and constant beyond
-    the ends, kappa 0 there); `theta_lam`, `kappa_lam` are theta and kappa at λ. Φ_d
-    increases wherever 1 − κd > 0, so the root is unique there; Newton from
+    the ends, kappa 0 there; anything after those two is ignored, so `turning_at` will do);
+    `theta_lam`, `kappa_lam` are theta and kappa at λ. Φ_d increases wherever 1 − κd > 0, so
+    the root is unique there; Newton from
     σ = λ − Δs / (1 − κ(λ)d) (exact on a straight and on an arc that holds both), kept inside
     the bracket that the signs seen so far give (a step that would leave it bisects instead),
     stops after the first step shorter than `TRACK_TOL_M`. The same function inverts Φ_d: with
@@ -339,7 +341,8 @@ def track_station(
     target = lam - d * theta_lam - ds
 
     def update(sigma: Any, lo: Any, hi: Any, target: Any, d: Any) -> Tuple[Tuple[Any, ...], Any]:
-        theta, kappa = heading_at(sigma)
+        heading = heading_at(sigma)
+        theta, kappa = heading[0], heading[1]
         f = sigma - d * theta - target
         hi = ops.where(f > 0.0, sigma, hi)
         lo = ops.where(f < 0.0, sigma, lo)
@@ -469,6 +472,14 @@ class SegmentTable:
             and not leader.straight
             and needs_track_solve(offset_from, offset_to, self.anchor)
         )
+        # What `state_at` hands `slot_on_path` for one time: the leader's functions bound to
+        # the scalar backend (the station solve asks for the heading alone, and takes the
+        # first two of `turning_at`'s three values rather than go through `heading_at`).
+        self._scalar_path = (
+            partial(leader.path_at, SCALAR),
+            partial(leader.turning_at, SCALAR),
+            partial(leader.turning_at, SCALAR),
+        )
         self.s_start = float(leader.s_at(SCALAR, t0)[0])
         self.travel_m = float(leader.s_at(SCALAR, t1)[0]) - self.s_start
         # A whole multiple of 2π chosen when the plan is built so that the heading stays
@@ -492,11 +503,17 @@ class SegmentTable:
         leader = self.leader
         s_lead, sdot = leader.s_at(ops, t)
         sdot = sdot * moving
+        if ops is SCALAR:
+            path_at, heading_at, turning_at = self._scalar_path
+        else:
+            path_at = partial(leader.path_at, ops)
+            heading_at = partial(leader.heading_at, ops)
+            turning_at = partial(leader.turning_at, ops)
         x, y, theta, v_per_s, w_per_s = slot_on_path(
             ops,
-            lambda s: leader.path_at(ops, s),
-            lambda s: leader.heading_at(ops, s),
-            lambda s: leader.turning_at(ops, s),
+            path_at,
+            heading_at,
+            turning_at,
             s_lead,
             self.offsets_at(ops, s_lead),
             self.own_track,

@@ -88,6 +88,7 @@ from .geometry import (
 )
 from .layered import LayeredScan
 from .plan import Plan
+from .records import record
 from .safety import (
     Announcer,
     ObstacleReport,
@@ -149,7 +150,7 @@ def lane_curvatures(plan: Plan, role: str, reach_m: float) -> NDArray[Any]:
     return kappa
 
 
-@dataclass(frozen=True)
+@record
 class OperatorCommand:
     """An operator's command; `at_s` is when it was issued (robot clock), default: on arrival."""
 
@@ -157,7 +158,7 @@ class OperatorCommand:
     at_s: Optional[float] = None
 
 
-@dataclass(frozen=True)
+@record
 class RobotState:
     """The state a robot broadcasts at 10 Hz; teammates use `on_plan` for the masking rule."""
 
@@ -188,7 +189,7 @@ class RobotState:
     None while the sender still holds."""
 
 
-@dataclass(frozen=True)
+@record
 class StepRecord:
     """Everything about one control step, for the run log."""
 
@@ -210,7 +211,7 @@ class StepRecord:
     """The plan clock stood still for a formation hold (the robot's own or a teammate's)."""
 
 
-@dataclass(frozen=True)
+@record
 class StepOutput:
     """What `step` hands back: publish `command` (every step), `sync_message` and `state` when
     they are not None, and speak/beep/log `events`."""

@@ -51,6 +51,7 @@ from dataclasses import dataclass
 from typing import Callable, Dict, List, Mapping, Optional, Sequence, Set, Tuple, TypeVar
 
 from .geometry import RuntimeInputError, check_time
+from .records import record
 
 PROTOCOL_VERSION = 2
 """The version of what the robots of a formation expect of each other at run time; robots
@@ -73,7 +74,7 @@ def is_protocol_version(value: object) -> bool:
     return isinstance(value, int) and not isinstance(value, bool) and value >= 1
 
 
-@dataclass(frozen=True)
+@record
 class Echo:
     """The latest message the echoing robot received from `role`: that message's own send time
     (in `role`'s clock) and the arrival time (in the echoing robot's clock)."""
@@ -83,7 +84,7 @@ class Echo:
     received_at_s: float
 
 
-@dataclass(frozen=True)
+@record
 class SyncMessage:
     """One broadcast on /sync. Times are in the sender's clock."""
 
@@ -133,7 +134,7 @@ class SyncConfig:
     than lunging after a formation that already left."""
 
 
-@dataclass(frozen=True)
+@record
 class ClockEstimate:
     """A peer's clock relative to ours: offset = peer clock − our clock (s)."""
 
