@@ -339,22 +339,23 @@ def track_station(
     Δs negated it gives the λ at which a slot reaches a given station.
     """
     target = lam - d * theta_lam - ds
+    where, fabs = ops.where, ops.fabs  # looked up once, not at every step
 
     def update(sigma: Any, lo: Any, hi: Any, target: Any, d: Any) -> Tuple[Tuple[Any, ...], Any]:
         heading = heading_at(sigma)
         theta, kappa = heading[0], heading[1]
         f = sigma - d * theta - target
-        hi = ops.where(f > 0.0, sigma, hi)
-        lo = ops.where(f < 0.0, sigma, lo)
+        hi = where(f > 0.0, sigma, hi)
+        lo = where(f < 0.0, sigma, lo)
         slope = 1.0 - d * kappa
-        step = f / ops.where(slope > _TRACK_MIN_SLOPE, slope, _TRACK_MIN_SLOPE)
+        step = f / where(slope > _TRACK_MIN_SLOPE, slope, _TRACK_MIN_SLOPE)
         new = sigma - step
         # σ itself is one end of the bracket, so a step that would not land inside it bisects
         # between σ and the other end; a step below the tolerance is taken, and ends the solve
         outside = (new <= lo) | (new >= hi)
-        new = ops.where(outside & (ops.fabs(step) > TRACK_TOL_M), lo + 0.5 * (hi - lo), new)
-        new = ops.where(f == 0.0, sigma, new)
-        return (new, lo, hi, target, d), ops.fabs(new - sigma) <= TRACK_TOL_M
+        new = where(outside & (fabs(step) > TRACK_TOL_M), lo + 0.5 * (hi - lo), new)
+        new = where(f == 0.0, sigma, new)
+        return (new, lo, hi, target, d), fabs(new - sigma) <= TRACK_TOL_M
 
     rate = 1.0 - d * kappa_lam
     sigma0 = lam - ds / ops.where(rate > _TRACK_MIN_SLOPE, rate, _TRACK_MIN_SLOPE)
@@ -466,6 +467,7 @@ class SegmentTable:
         self.dds = offset_to[0] - offset_from[0]
         self.dd = offset_to[1] - offset_from[1]
         self.morphs = offset_from != offset_to
+        self._constant_offsets = (self.ds_from, 0.0, 0.0, self.d_from, 0.0, 0.0)
         self.anchor = leader.anchor
         self.own_track = (
             own_track
@@ -492,7 +494,7 @@ class SegmentTable:
             return morph_offsets(
                 ops, s_lead, self.s_start, self.travel_m, self.offset_from, self.offset_to
             )
-        return self.ds_from, 0.0, 0.0, self.d_from, 0.0, 0.0
+        return self._constant_offsets
 
     def state_at(self, ops: Any, t: Any, moving: Any) -> Tuple[Any, Any, Any, Any, Any]:
         """(x, y, theta, v, omega) of the slot at times t within [t0, t1].

@@ -739,22 +739,13 @@ class RobotRuntime:
                 None if self._hold is None else self._hold[0],
                 None if self._hold is None else self._hold[1],
             )
+        said = tuple(events)
         record = StepRecord(
-            t,
-            plan_time,
-            self.mode,
-            slot,
-            pose,
-            desired,
-            command,
-            safety_state,
-            blocked,
-            tuple(events),
-            held,
+            t, plan_time, self.mode, slot, pose, desired, command, safety_state, blocked, said, held
         )
         if self.config.keep_record:
             self.run_record.append(record)
-        return StepOutput(t, command, sync_message, state, tuple(events), record)
+        return StepOutput(t, command, sync_message, state, said, record)
 
     def _path_curvature(self, plan_time: Optional[float]) -> float:
         """Curvature (1/m) of the path the robot is about to drive, for the stop lanes (see
@@ -844,6 +835,8 @@ class RobotRuntime:
     def _synchronise(self, t: float, pose: Optional[Pose]) -> Optional[SyncMessage]:
         """Advance the start synchronisation; start the plan clock when the instant comes."""
         sync = self.sync
+        if sync.finished and self.mode != Mode.WAITING:
+            return None  # every robot has started, we too: nothing left to advance or send
         hold: Optional[str] = None
         if pose is None:
             hold = "no pose yet"

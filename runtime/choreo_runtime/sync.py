@@ -310,7 +310,7 @@ class StartSync:
         t_s = check_time("sync poll time", t_s)
         self.hold_reason = hold_reason
         self._advance(t_s)
-        if self.phase == SyncPhase.STARTED and self._peers_started.issuperset(self.peers):
+        if self.finished:
             return None  # everyone has started: nobody needs our messages any more
         last = self._last_broadcast_s
         # 0.9: a 10 Hz caller with a little jitter still broadcasts on every step.
@@ -367,6 +367,13 @@ class StartSync:
     def started(self) -> bool:
         """True once the agreed start instant has been reached (by a `poll`)."""
         return self.phase == SyncPhase.STARTED
+
+    @property
+    def finished(self) -> bool:
+        """Started, and heard every other robot say it has: nothing is left to do (`poll`
+        returns None from now on)."""
+        # only peers are ever added to `_peers_started`
+        return self.phase == SyncPhase.STARTED and len(self._peers_started) == len(self.peers)
 
     @property
     def verified(self) -> Tuple[str, ...]:
