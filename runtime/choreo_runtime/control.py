@@ -41,7 +41,7 @@ CONTROLLERS = ("tracking", "thesis")
 """Names accepted by `make_controller`; the first is the default."""
 
 
-@record
+@dataclass(frozen=True)
 class VelocityCommand:
     """A body-frame velocity command: forward speed (m/s, negative = reverse) and turn rate
     (rad/s, positive = counter-clockwise). What goes to `/nav/cmd_vel` as linear.x/angular.z."""

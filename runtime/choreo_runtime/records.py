@@ -3,10 +3,17 @@
 A robot makes several small immutable values every control step and for every message
 (commands, states, step records, sync messages). A frozen dataclass sets each field in its
 generated ``__init__`` through ``object.__setattr__`` (its own ``__setattr__`` refuses), which
-costs several times what storing the fields does: a twelve-field state took about 3.5 µs to
+costs several times what storing the fields does: a twelve-field record took about 3.5 µs to
 make against 1 µs stored directly. `record` makes the same frozen dataclass (fields,
 defaults, equality, hashing, ``repr``, ``dataclasses.replace``, the refusal to be changed)
 with an ``__init__`` that stores the fields straight into the instance's ``__dict__``.
+
+The price: an instance with a ``__dict__`` of its own is slower to read (CPython keeps the
+attributes of an ordinary instance inline, faster to get at, until its ``__dict__`` is asked
+for): about twice as long per attribute. So `record` is for values made often and read a few
+times (a step's record and output, a follower's reference, the echoes and clock estimates of
+the start synchronisation); a value that many read many times — a state broadcast read by
+every teammate, a velocity command — stays a plain frozen dataclass.
 """
 
 from __future__ import annotations

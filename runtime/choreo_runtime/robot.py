@@ -150,7 +150,7 @@ def lane_curvatures(plan: Plan, role: str, reach_m: float) -> NDArray[Any]:
     return kappa
 
 
-@record
+@dataclass(frozen=True)
 class OperatorCommand:
     """An operator's command; `at_s` is when it was issued (robot clock), default: on arrival."""
 
@@ -158,7 +158,7 @@ class OperatorCommand:
     at_s: Optional[float] = None
 
 
-@record
+@dataclass(frozen=True)
 class RobotState:
     """The state a robot broadcasts at 10 Hz; teammates use `on_plan` for the masking rule."""
 

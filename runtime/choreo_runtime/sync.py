@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Dict, List, Mapping, Optional, Sequence, Set, Tuple, TypeVar
+from typing import Callable, ClassVar, Dict, List, Mapping, Optional, Sequence, Set, Tuple, TypeVar
 
 from .geometry import RuntimeInputError, check_time
 from .records import record
@@ -84,7 +84,7 @@ class Echo:
     received_at_s: float
 
 
-@record
+@dataclass(frozen=True)
 class SyncMessage:
     """One broadcast on /sync. Times are in the sender's clock."""
 
@@ -102,14 +102,17 @@ class SyncMessage:
     protocol: int = PROTOCOL_VERSION
     """The sender's runtime protocol version (`PROTOCOL_VERSION` of its runtime)."""
 
+    _echo_index: ClassVar[Optional[Dict[str, Tuple[Echo, ...]]]] = None
+    """`echoes_of`'s index, set on the instance at its first call (a class variable: not a
+    field of the message)."""
+
     def echoes_of(self, role: str) -> Tuple[Echo, ...]:
         """The echoes of `role`'s messages, in order (one, from a well-formed sender). A
         broadcast reaches every robot of the formation, and each looks for its own echo: the
         index by role is made on the first call and kept on the message (not a field: it
         takes no part in comparisons), so that every recipient finds its echo at once."""
-        try:
-            index: Dict[str, Tuple[Echo, ...]] = self.__dict__["_echo_index"]
-        except KeyError:
+        index = self._echo_index
+        if index is None:
             index = {}
             for echo in self.echoes:
                 index[echo.role] = (*index.get(echo.role, ()), echo)
