@@ -175,9 +175,10 @@ def _monotone_slopes(t: np.ndarray, s: np.ndarray, v: np.ndarray) -> np.ndarray:
 def _turning(r: Any, j: int, h: Any) -> Tuple[Any, Any, Any]:
     """theta, its slope kappa and kappa's slope from the heading cubic whose coefficients are
     r[j..j+3], at h past the interval's knot."""
-    theta = r[j] + h * (r[j + 1] + h * (r[j + 2] + h * r[j + 3]))
-    kappa = r[j + 1] + h * (2.0 * r[j + 2] + 3.0 * h * r[j + 3])
-    dkappa = 2.0 * r[j + 2] + 6.0 * h * r[j + 3]
+    c0, c1, c2, c3 = r[j : j + 4]
+    theta = c0 + h * (c1 + h * (c2 + h * c3))
+    kappa = c1 + h * (2.0 * c2 + 3.0 * h * c3)
+    dkappa = 2.0 * c2 + 6.0 * h * c3
     return theta, kappa, dkappa
 
 

@@ -479,6 +479,9 @@ class RobotRuntime:
             check_time("teammate state hold_from_s", hold_from)
         if msg.resume_at_s is not None:
             check_time("teammate state resume_at_s", msg.resume_at_s)
+        plan_pose = msg.plan_pose
+        if plan_pose is not None:  # every time checked before anything is kept
+            pose_t = t_s if msg.pose_t_s is None else check_time("pose_t_s", msg.pose_t_s)
         known = self._teammates.get(role)
         if known is None or t_s >= known.t_s:
             self._teammates[role] = msg
@@ -486,9 +489,7 @@ class RobotRuntime:
                 self._mate_holds[role] = msg
             elif known is not None and known.hold_from_s is not None:
                 del self._mate_holds[role]
-        plan_pose = msg.plan_pose
         if plan_pose is not None:
-            pose_t = t_s if msg.pose_t_s is None else check_time("pose_t_s", msg.pose_t_s)
             history = self._mate_poses.get(role)
             if history is None:
                 radius = 0.5 * math.hypot(*self._mate_reach[role][:2])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -621,6 +622,26 @@ def test_strangers_and_own_broadcasts_are_not_teammates():
     assert runtime._teammates == {}
     with pytest.raises(RuntimeInputError, match="RobotState"):
         runtime.on_teammate_state({"role": "R2"})
+
+
+@pytest.mark.parametrize(
+    "field,value",
+    [
+        ("t_s", math.inf),
+        ("t_s", math.nan),
+        ("t_s", "soon"),
+        ("hold_from_s", -math.inf),
+        ("resume_at_s", math.nan),
+        ("pose_t_s", math.inf),
+    ],
+)
+def test_a_teammate_state_with_a_bad_time_is_refused_as_input(field, value):
+    runtime = RobotRuntime(straight_plan(offsets={"R1": (0.5, 0.6), "R2": (0.5, -0.6)}), "R1")
+    good = RobotState("R2", 1.0, (0, 0, 0), 0.0, True, "clear", "running", None, (0, 0, 0))
+    runtime.on_teammate_state(good)
+    with pytest.raises(RuntimeInputError, match=field):
+        runtime.on_teammate_state(dataclasses.replace(good, **{field: value}))
+    assert runtime._teammates["R2"] is good  # nothing of the bad state was kept
 
 
 def test_step_time_must_not_go_backwards():

@@ -9,7 +9,14 @@ from dataclasses import dataclass, field
 
 import pytest
 from choreo_runtime.geometry import RuntimeInputError
-from choreo_runtime.sync import PROTOCOL_VERSION, Echo, StartSync, SyncMessage, SyncPhase
+from choreo_runtime.sync import (
+    PROTOCOL_VERSION,
+    Echo,
+    StartSync,
+    SyncConfig,
+    SyncMessage,
+    SyncPhase,
+)
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -324,3 +331,55 @@ def test_the_clock_limit_is_20_ms_beyond_half_the_best_round_trip(offset_s, refu
     est = sync.clock_estimate("R2")
     assert est.offset_s == pytest.approx(offset_s) and est.uncertainty_s == pytest.approx(0.020)
     assert (sync.refusal is not None) == refused
+
+
+def test_a_peer_that_comes_back_to_our_digest_is_no_longer_a_problem():
+    # The tallies behind the verdict follow a value that changes, both ways.
+    sync = StartSync("R1", ["R1", "R2", "R3"], DIGEST)
+    sync.poll(0.0)
+    sync.on_message(0.01, SyncMessage("R2", 0.0, OTHER_DIGEST))
+    assert sync.culprits == ("R1", "R2")  # a tie: both named
+    sync.on_message(0.02, SyncMessage("R3", 0.01, DIGEST))
+    assert sync.culprits == ("R2",)  # the minority
+    sync.on_message(0.03, SyncMessage("R2", 0.02, DIGEST))
+    assert sync.culprits == () and sync.refusal is None
+    sync.on_message(0.04, SyncMessage("R3", 0.03, OTHER_DIGEST))
+    assert sync.culprits == ("R3",)  # now R3 is the odd one out
+
+
+def test_a_better_clock_sample_clears_a_violation():
+    sync = StartSync("R1", ["R1", "R2"], DIGEST)
+    sync.poll(0.0)
+    # First sample: R2 seems 45 ms ahead with a 40 ms round trip: in violation.
+    sync.on_message(0.040, SyncMessage("R2", 0.065, DIGEST, (Echo("R1", 0.0, 0.065),)))
+    assert sync.culprits == ("R1", "R2")
+    sync.poll(1.0)
+    # A round trip of 2 ms showing no offset at all: the better sample is the estimate.
+    sync.on_message(1.002, SyncMessage("R2", 1.001, DIGEST, (Echo("R1", 1.0, 1.001),)))
+    assert sync.clock_estimate("R2").uncertainty_s == pytest.approx(0.001)
+    assert sync.culprits == () and sync.refusal is None
+
+
+def test_every_echo_of_our_messages_is_a_clock_sample_and_no_other_is():
+    sync = StartSync("R1", ["R1", "R2", "R3"], DIGEST)
+    sync.poll(0.0)
+    echoes = (Echo("R3", 0.0, 0.01), Echo("R1", 0.0, 0.01), Echo("R1", 0.0, 0.02))
+    msg = SyncMessage("R2", 0.03, DIGEST, echoes)
+    assert msg.echoes_of("R1") == echoes[1:] and msg.echoes_of("R4") == ()
+    assert msg == SyncMessage("R2", 0.03, DIGEST, echoes)  # the index is no field
+    sync.on_message(0.04, msg)
+    assert sync.clock_estimate("R2").samples == 2
+    assert sync.clock_estimate("R3") is None
+
+
+def test_the_sync_is_finished_once_everyone_has_said_it_started():
+    sync = StartSync("R1", ["R1", "R2"], DIGEST, SyncConfig(min_clock_samples=1))
+    sync.poll(0.0)
+    sync.on_message(0.01, SyncMessage("R2", 0.005, DIGEST, (Echo("R1", 0.0, 0.005),)))
+    proposal = sync.poll(0.1)  # proposed when the sample came in: now + 4 s
+    assert proposal is not None and proposal.proposal_s == pytest.approx(4.01)
+    sync.on_message(0.11, SyncMessage("R2", 0.105, DIGEST, (), 4.0))
+    assert sync.start_s == pytest.approx(4.01)
+    assert sync.poll(4.1) is not None and sync.started and not sync.finished
+    sync.on_message(4.15, SyncMessage("R2", 4.14, DIGEST, (), 4.0, started=True))
+    assert sync.finished and sync.poll(4.2) is None
