@@ -281,7 +281,8 @@ class StartSync:
 
     def _clock_sample(self, peer: str, t1: float, t2: float, t3: float, t4: float) -> None:
         round_trip = (t4 - t1) - (t3 - t2)
-        if not all(math.isfinite(v) for v in (t1, t2, t3)) or round_trip < -1e-6:
+        isfinite = math.isfinite
+        if not (isfinite(t1) and isfinite(t2) and isfinite(t3)) or round_trip < -1e-6:
             return  # not a reply to anything we sent: ignore rather than trust
         offset = 0.5 * ((t2 - t1) + (t3 - t4))
         samples = self._samples[peer] = self._samples.get(peer, 0) + 1
