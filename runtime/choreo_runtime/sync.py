@@ -184,6 +184,12 @@ class StartSync:
     step; `poll` returns the message to broadcast when one is due. `start_s` is the agreed
     start instant (own clock) once known; `phase` says where the robot is; `refusal` why it
     will not start.
+
+    A message costs the same however many robots there are (a fleet of N delivers N − 1 of
+    them to each robot every period): what decides the course — how many robots hold each
+    digest and protocol, whose clocks are in violation, who has given enough samples — is
+    kept up to date as messages arrive, and the texts of a refusal are made only when asked
+    for while there is one.
     """
 
     def __init__(
