@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from bisect import bisect_right
+from functools import partial
 from typing import Any, Callable, List, Tuple
 
 import numpy as np
@@ -174,9 +175,10 @@ def _monotone_slopes(t: np.ndarray, s: np.ndarray, v: np.ndarray) -> np.ndarray:
 def _turning(r: Any, j: int, h: Any) -> Tuple[Any, Any, Any]:
     """theta, its slope kappa and kappa's slope from the heading cubic whose coefficients are
     r[j..j+3], at h past the interval's knot."""
-    theta = r[j] + h * (r[j + 1] + h * (r[j + 2] + h * r[j + 3]))
-    kappa = r[j + 1] + h * (2.0 * r[j + 2] + 3.0 * h * r[j + 3])
-    dkappa = 2.0 * r[j + 2] + 6.0 * h * r[j + 3]
+    c0, c1, c2, c3 = r[j : j + 4]
+    theta = c0 + h * (c1 + h * (c2 + h * c3))
+    kappa = c1 + h * (2.0 * c2 + 3.0 * h * c3)
+    dkappa = 2.0 * c2 + 6.0 * h * c3
     return theta, kappa, dkappa
 
 
@@ -329,29 +331,32 @@ def track_station(
     """The station σ of an own-track slot: Φ_d(σ) = Φ_d(λ) − Δs with Φ_d(s) = s − d·θ(s).
 
     `heading_at(s)` gives the path's (theta, kappa) at s (theta unwrapped and constant beyond
-    the ends, kappa 0 there); `theta_lam`, `kappa_lam` are theta and kappa at λ. Φ_d
-    increases wherever 1 − κd > 0, so the root is unique there; Newton from
+    the ends, kappa 0 there; anything after those two is ignored, so `turning_at` will do);
+    `theta_lam`, `kappa_lam` are theta and kappa at λ. Φ_d increases wherever 1 − κd > 0, so
+    the root is unique there; Newton from
     σ = λ − Δs / (1 − κ(λ)d) (exact on a straight and on an arc that holds both), kept inside
     the bracket that the signs seen so far give (a step that would leave it bisects instead),
     stops after the first step shorter than `TRACK_TOL_M`. The same function inverts Φ_d: with
     Δs negated it gives the λ at which a slot reaches a given station.
     """
     target = lam - d * theta_lam - ds
+    where, fabs = ops.where, ops.fabs  # looked up once, not at every step
 
     def update(sigma: Any, lo: Any, hi: Any, target: Any, d: Any) -> Tuple[Tuple[Any, ...], Any]:
-        theta, kappa = heading_at(sigma)
+        heading = heading_at(sigma)
+        theta, kappa = heading[0], heading[1]
         f = sigma - d * theta - target
-        hi = ops.where(f > 0.0, sigma, hi)
-        lo = ops.where(f < 0.0, sigma, lo)
+        hi = where(f > 0.0, sigma, hi)
+        lo = where(f < 0.0, sigma, lo)
         slope = 1.0 - d * kappa
-        step = f / ops.where(slope > _TRACK_MIN_SLOPE, slope, _TRACK_MIN_SLOPE)
+        step = f / where(slope > _TRACK_MIN_SLOPE, slope, _TRACK_MIN_SLOPE)
         new = sigma - step
         # σ itself is one end of the bracket, so a step that would not land inside it bisects
         # between σ and the other end; a step below the tolerance is taken, and ends the solve
         outside = (new <= lo) | (new >= hi)
-        new = ops.where(outside & (ops.fabs(step) > TRACK_TOL_M), lo + 0.5 * (hi - lo), new)
-        new = ops.where(f == 0.0, sigma, new)
-        return (new, lo, hi, target, d), ops.fabs(new - sigma) <= TRACK_TOL_M
+        new = where(outside & (fabs(step) > TRACK_TOL_M), lo + 0.5 * (hi - lo), new)
+        new = where(f == 0.0, sigma, new)
+        return (new, lo, hi, target, d), fabs(new - sigma) <= TRACK_TOL_M
 
     rate = 1.0 - d * kappa_lam
     sigma0 = lam - ds / ops.where(rate > _TRACK_MIN_SLOPE, rate, _TRACK_MIN_SLOPE)
@@ -463,11 +468,20 @@ class SegmentTable:
         self.dds = offset_to[0] - offset_from[0]
         self.dd = offset_to[1] - offset_from[1]
         self.morphs = offset_from != offset_to
+        self._constant_offsets = (self.ds_from, 0.0, 0.0, self.d_from, 0.0, 0.0)
         self.anchor = leader.anchor
         self.own_track = (
             own_track
             and not leader.straight
             and needs_track_solve(offset_from, offset_to, self.anchor)
+        )
+        # What `state_at` hands `slot_on_path` for one time: the leader's functions bound to
+        # the scalar backend (the station solve asks for the heading alone, and takes the
+        # first two of `turning_at`'s three values rather than go through `heading_at`).
+        self._scalar_path = (
+            partial(leader.path_at, SCALAR),
+            partial(leader.turning_at, SCALAR),
+            partial(leader.turning_at, SCALAR),
         )
         self.s_start = float(leader.s_at(SCALAR, t0)[0])
         self.travel_m = float(leader.s_at(SCALAR, t1)[0]) - self.s_start
@@ -481,7 +495,7 @@ class SegmentTable:
             return morph_offsets(
                 ops, s_lead, self.s_start, self.travel_m, self.offset_from, self.offset_to
             )
-        return self.ds_from, 0.0, 0.0, self.d_from, 0.0, 0.0
+        return self._constant_offsets
 
     def state_at(self, ops: Any, t: Any, moving: Any) -> Tuple[Any, Any, Any, Any, Any]:
         """(x, y, theta, v, omega) of the slot at times t within [t0, t1].
@@ -492,11 +506,17 @@ class SegmentTable:
         leader = self.leader
         s_lead, sdot = leader.s_at(ops, t)
         sdot = sdot * moving
+        if ops is SCALAR:
+            path_at, heading_at, turning_at = self._scalar_path
+        else:
+            path_at = partial(leader.path_at, ops)
+            heading_at = partial(leader.heading_at, ops)
+            turning_at = partial(leader.turning_at, ops)
         x, y, theta, v_per_s, w_per_s = slot_on_path(
             ops,
-            lambda s: leader.path_at(ops, s),
-            lambda s: leader.heading_at(ops, s),
-            lambda s: leader.turning_at(ops, s),
+            path_at,
+            heading_at,
+            turning_at,
             s_lead,
             self.offsets_at(ops, s_lead),
             self.own_track,

@@ -48,9 +48,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Dict, List, Mapping, Optional, Sequence, Set, Tuple, TypeVar
+from typing import Callable, ClassVar, Dict, List, Mapping, Optional, Sequence, Set, Tuple, TypeVar
 
 from .geometry import RuntimeInputError, check_time
+from .records import record
 
 PROTOCOL_VERSION = 2
 """The version of what the robots of a formation expect of each other at run time; robots
@@ -73,7 +74,7 @@ def is_protocol_version(value: object) -> bool:
     return isinstance(value, int) and not isinstance(value, bool) and value >= 1
 
 
-@dataclass(frozen=True)
+@record
 class Echo:
     """The latest message the echoing robot received from `role`: that message's own send time
     (in `role`'s clock) and the arrival time (in the echoing robot's clock)."""
@@ -101,6 +102,23 @@ class SyncMessage:
     protocol: int = PROTOCOL_VERSION
     """The sender's runtime protocol version (`PROTOCOL_VERSION` of its runtime)."""
 
+    _echo_index: ClassVar[Optional[Dict[str, Tuple[Echo, ...]]]] = None
+    """`echoes_of`'s index, set on the instance at its first call (a class variable: not a
+    field of the message)."""
+
+    def echoes_of(self, role: str) -> Tuple[Echo, ...]:
+        """The echoes of `role`'s messages, in order (one, from a well-formed sender). A
+        broadcast reaches every robot of the formation, and each looks for its own echo: the
+        index by role is made on the first call and kept on the message (not a field: it
+        takes no part in comparisons), so that every recipient finds its echo at once."""
+        index = self._echo_index
+        if index is None:
+            index = {}
+            for echo in self.echoes:
+                index[echo.role] = (*index.get(echo.role, ()), echo)
+            object.__setattr__(self, "_echo_index", index)
+        return index.get(role, ())
+
 
 @dataclass(frozen=True)
 class SyncConfig:
@@ -119,7 +137,7 @@ class SyncConfig:
     than lunging after a formation that already left."""
 
 
-@dataclass(frozen=True)
+@record
 class ClockEstimate:
     """A peer's clock relative to ours: offset = peer clock − our clock (s)."""
 
@@ -139,6 +157,17 @@ class SyncPhase:
     REFUSED = "refused"
 
 
+def _recount(counts: Dict[_V, int], old: Optional[_V], new: _V) -> None:
+    """One robot's value changed from `old` (None: not heard before) to `new`."""
+    if old is not None:
+        left = counts[old] - 1
+        if left:
+            counts[old] = left
+        else:
+            del counts[old]
+    counts[new] = counts.get(new, 0) + 1
+
+
 def _short(digest: str) -> str:
     head, sep, tail = digest.partition(":")
     return head + sep + tail[:12] if sep else digest[:19]
@@ -155,6 +184,12 @@ class StartSync:
     step; `poll` returns the message to broadcast when one is due. `start_s` is the agreed
     start instant (own clock) once known; `phase` says where the robot is; `refusal` why it
     will not start.
+
+    A message costs the same however many robots there are (a fleet of N delivers N − 1 of
+    them to each robot every period): what decides the course — how many robots hold each
+    digest and protocol, whose clocks are in violation, who has given enough samples — is
+    kept up to date as messages arrive, and the texts of a refusal are made only when asked
+    for while there is one.
     """
 
     def __init__(
@@ -192,6 +227,14 @@ class StartSync:
         # after a change: a large fleet delivers many messages per step and most change nothing.
         self._verdict: Optional[Tuple[Tuple[str, ...], str]] = None
         self._verdict_stale = False
+        # What decides whether there is a verdict at all, kept as the messages arrive so that
+        # a message costs the same however many robots there are: how many robots (ourselves
+        # included) hold each digest and each protocol, which peers' clocks are in violation,
+        # and how many peers have given enough clock samples.
+        self._digest_counts: Dict[str, int] = {digest: 1}
+        self._protocol_counts: Dict[int, int] = {PROTOCOL_VERSION: 1}
+        self._clock_bad: Set[str] = set()
+        self._sampled_enough = 0
         self.hold_reason: Optional[str] = None
 
     # --- inputs ---------------------------------------------------------------------------
@@ -224,30 +267,42 @@ class StartSync:
             self._peers_started.add(sender)
         if self.phase == SyncPhase.STARTED:
             return  # our echoes still help the others; nothing else can change our course
-        if self._digests.get(sender) != msg.digest:
+        old_digest = self._digests.get(sender)
+        if old_digest != msg.digest:
             self._digests[sender] = msg.digest
+            _recount(self._digest_counts, old_digest, msg.digest)
             self._verdict_stale = True
-        if self._protocols.get(sender) != protocol:
+        old_protocol = self._protocols.get(sender)
+        if old_protocol != protocol:
             self._protocols[sender] = protocol
+            _recount(self._protocol_counts, old_protocol, protocol)
             self._verdict_stale = True
         if msg.proposal_s is not None and sender not in self._proposals:
             self._proposals[sender] = check_time("sync proposal", msg.proposal_s)
         if msg.refusal:
             self._peer_refusals[sender] = msg.refusal
-        for echo in msg.echoes:
-            if echo.role == self.role:
-                self._clock_sample(sender, echo.sent_at_s, echo.received_at_s, sent, t_s)
+        for echo in msg.echoes_of(self.role):
+            self._clock_sample(sender, echo.sent_at_s, echo.received_at_s, sent, t_s)
         self._advance(t_s)
 
     def _clock_sample(self, peer: str, t1: float, t2: float, t3: float, t4: float) -> None:
         round_trip = (t4 - t1) - (t3 - t2)
-        if not all(math.isfinite(v) for v in (t1, t2, t3)) or round_trip < -1e-6:
+        isfinite = math.isfinite
+        if not (isfinite(t1) and isfinite(t2) and isfinite(t3)) or round_trip < -1e-6:
             return  # not a reply to anything we sent: ignore rather than trust
         offset = 0.5 * ((t2 - t1) + (t3 - t4))
-        self._samples[peer] = self._samples.get(peer, 0) + 1
+        samples = self._samples[peer] = self._samples.get(peer, 0) + 1
+        if samples == self.config.min_clock_samples:
+            self._sampled_enough += 1
         best = self._best.get(peer)
         if best is None or round_trip < best[0]:
-            self._best[peer] = (max(round_trip, 0.0), offset)
+            uncertain = max(round_trip, 0.0)
+            self._best[peer] = (uncertain, offset)
+            # `_clock_problem`'s test, on the same numbers as its `clock_estimate`
+            if abs(offset) - 0.5 * uncertain > self.config.clock_tolerance_s:
+                self._clock_bad.add(peer)
+            else:
+                self._clock_bad.discard(peer)
             self._verdict_stale = True
 
     def refuse(self, reason: str) -> None:
@@ -265,7 +320,7 @@ class StartSync:
         t_s = check_time("sync poll time", t_s)
         self.hold_reason = hold_reason
         self._advance(t_s)
-        if self.phase == SyncPhase.STARTED and self._peers_started.issuperset(self.peers):
+        if self.finished:
             return None  # everyone has started: nobody needs our messages any more
         last = self._last_broadcast_s
         # 0.9: a 10 Hz caller with a little jitter still broadcasts on every step.
@@ -291,16 +346,17 @@ class StartSync:
     def _advance(self, t_s: float) -> None:
         if self.phase == SyncPhase.STARTED:
             return
-        if self.refusal is not None:
+        if self._refuses():
             self.phase = SyncPhase.REFUSED
             return
         cfg = self.config
         if self.phase == SyncPhase.NETWORK_TEST:
-            ready = all(self._samples.get(p, 0) >= cfg.min_clock_samples for p in self.peers)
+            ready = self._sampled_enough == len(self.peers) or cfg.min_clock_samples <= 0
             if ready and self.hold_reason is None:
                 self.proposal_s = t_s + cfg.start_delay_s
                 self.phase = SyncPhase.PROPOSED
-        if self.phase == SyncPhase.PROPOSED and all(p in self._proposals for p in self.peers):
+        # only peers' proposals are kept: all are in when there are as many as peers
+        if self.phase == SyncPhase.PROPOSED and len(self._proposals) == len(self.peers):
             assert self.proposal_s is not None
             start = max([self.proposal_s] + [self._proposals[p] for p in self.peers])
             if t_s > start + cfg.late_start_tolerance_s:
@@ -321,6 +377,13 @@ class StartSync:
     def started(self) -> bool:
         """True once the agreed start instant has been reached (by a `poll`)."""
         return self.phase == SyncPhase.STARTED
+
+    @property
+    def finished(self) -> bool:
+        """Started, and heard every other robot say it has: nothing is left to do (`poll`
+        returns None from now on)."""
+        # only peers are ever added to `_peers_started`
+        return self.phase == SyncPhase.STARTED and len(self._peers_started) == len(self.peers)
 
     @property
     def verified(self) -> Tuple[str, ...]:
@@ -344,8 +407,26 @@ class StartSync:
             return None
         return ClockEstimate(best[1], 0.5 * best[0], self._samples[peer])
 
+    def _has_problem(self) -> bool:
+        """Whether there is a verdict (`_current_verdict` is not None), without making it:
+        the robots heard so far differ in digest or protocol, or a clock is in violation."""
+        return (
+            len(self._digest_counts) > 1 or len(self._protocol_counts) > 1 or bool(self._clock_bad)
+        )
+
+    def _refuses(self) -> bool:
+        """Whether `refusal` is not None (before the start), without making its text."""
+        return (
+            self._local_refusal is not None
+            or self._has_problem()
+            or self._late_refusal is not None
+            or bool(self._peer_refusals)
+        )
+
     def _current_verdict(self) -> Optional[Tuple[Tuple[str, ...], str]]:
-        if self._verdict_stale:
+        if not self._has_problem():
+            return None
+        if self._verdict_stale or self._verdict is None:
             self._verdict = (
                 self._digest_problem() or self._protocol_problem() or self._clock_problem()
             )
