@@ -36,7 +36,7 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from choreo_runtime.robot import LANE_STEP_S, lane_curvatures, lane_reach_m
+from choreo_runtime.robot import lane_curvature_at, lane_curvatures, lane_reach_m
 from choreo_runtime.safety import SafetyConfig, SafetyMonitor, lane_distances
 
 from choreolang.verify.arena import (
@@ -107,7 +107,7 @@ def predict_lane_stops(
     # The signed speed and the heading of every slot at every sample.
     speed = fleet.vx * fleet.cos + fleet.vy * fleet.sin
     heading = np.arctan2(fleet.sin, fleet.cos)
-    robots: dict[int, tuple[SafetyMonitor, Array]] = {}
+    robots: dict[int, tuple[SafetyMonitor, list[float]]] = {}
     reach_m = _reach_m(fleet, cfg)
     found: list[LaneStop] = []
     for shape in world_shapes(world):
@@ -127,7 +127,8 @@ def predict_lane_stops(
                 continue
             if i not in robots:
                 monitor = SafetyMonitor.of(plan.robots[fleet.roles[i]], cfg)
-                robots[i] = (monitor, lane_curvatures(plan, fleet.roles[i], lane_reach_m(monitor)))
+                table = lane_curvatures(plan, fleet.roles[i], lane_reach_m(monitor)).tolist()
+                robots[i] = (monitor, table)
             monitor, kappas = robots[i]
             for k in range(int(starts[w]), int(ends[w]) + 1):
                 v = float(speed[i, k])
@@ -140,7 +141,7 @@ def predict_lane_stops(
                 if not crop.any():
                     continue
                 lane = np.column_stack((px[crop], py[crop]))
-                kappa = float(kappas[min(round(float(t[k]) / LANE_STEP_S), len(kappas) - 1)])
+                kappa = lane_curvature_at(kappas, float(t[k]))
                 front, rear = lane_distances(lane, monitor.length_m, monitor.width_m, side_m, kappa)
                 ahead = front if v > 0.0 else rear
                 stop = monitor.limit_front if v > 0.0 else monitor.limit_rear

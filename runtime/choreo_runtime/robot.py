@@ -150,6 +150,13 @@ def lane_curvatures(plan: Plan, role: str, reach_m: float) -> NDArray[Any]:
     return kappa
 
 
+def lane_curvature_at(kappas: Sequence[float], plan_time_s: float) -> float:
+    """The stop lanes' curvature at plan time `plan_time_s` from a table of `lane_curvatures`
+    (a list for speed; the nearest entry, the first or last beyond its ends)."""
+    k = round(plan_time_s / LANE_STEP_S)
+    return float(kappas[0 if k < 0 else min(k, len(kappas) - 1)])
+
+
 def lane_reach_m(safety: SafetyMonitor) -> float:
     """How far ahead of its centre a robot's stop lanes matter (for `lane_curvatures`): the
     front bumper plus the release distance at the model's top speed."""
@@ -793,8 +800,7 @@ class RobotRuntime:
         if kappas is None:
             kappas = lane_curvatures(self.plan, self.role, self._lane_reach_m).tolist()
             self._lane_kappas = kappas
-        k = round(plan_time / LANE_STEP_S)
-        return kappas[0 if k < 0 else min(k, len(kappas) - 1)]
+        return lane_curvature_at(kappas, plan_time)
 
     # --- the formation hold ---------------------------------------------------------------
 
