@@ -58,7 +58,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, List, Optional, Sequence, Tuple, Union
+from typing import TYPE_CHECKING, Any, List, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -68,7 +68,14 @@ if TYPE_CHECKING:
     from .plan_types import RobotSpec
 
 from .control import VelocityCommand
-from .geometry import Pose, RuntimeInputError, footprint_distance, relative, transform_points
+from .geometry import (
+    Pose,
+    RuntimeInputError,
+    footprint_distance,
+    relative,
+    transform_points,
+    wrap_angle,
+)
 from .layered import LayeredScan
 
 STOP_SENTENCE = "Obstacle is too close, I have to stop"
@@ -147,11 +154,14 @@ def stop_distance(
     return base_m + v * reaction_time_s + v * v / (2.0 * decel_m_s2)
 
 
-@dataclass(frozen=True)
-class TeammateFootprint:
+class TeammateFootprint(NamedTuple):
     """Where a teammate was at a scan's stamp, in the robot's world frame: its footprint at
     `pose` (from its own pose broadcasts), grown by `grow_m` beyond the teammate margin for
-    how far it may be from that pose (the broadcast's age at the stamp × its speed)."""
+    how far it may be from that pose (the broadcast's age at the stamp × its speed).
+    `on_plan`: the teammate reports being on plan — its points are ignored altogether;
+    otherwise they are tested in the stop lanes without the widening for walking people (see
+    `SafetyConfig.person_speed_m_s`). A named tuple: `RobotRuntime` makes one per teammate
+    near it and scan."""
 
     role: str
     pose: Pose
@@ -159,9 +169,6 @@ class TeammateFootprint:
     width_m: float
     grow_m: float = 0.0
     on_plan: bool = True
-    """The teammate reports being on plan: its points are ignored altogether. Otherwise they
-    are tested in the stop lanes without the widening for walking people (see
-    `SafetyConfig.person_speed_m_s`)."""
 
 
 @dataclass(frozen=True)
@@ -314,12 +321,17 @@ def inside_teammates(
     reach = crop_half_size_m * math.sqrt(2.0)
     index: List[int] = []
     rows: List[Tuple[float, float, float, float]] = []
+    ax, ay, ath = pose_at_stamp
+    ca, sa = math.cos(ath), math.sin(ath)
     for k, mate in enumerate(teammates):
-        tx, ty, tth = relative(pose_at_stamp, mate.pose)
+        bx, by, bth = mate.pose
+        dx, dy = bx - ax, by - ay
+        tx, ty = ca * dx + sa * dy, -sa * dx + ca * dy  # `relative`'s, its trigonometry once
         half_l = 0.5 * mate.length_m + margin_m + mate.grow_m
         half_w = 0.5 * mate.width_m + margin_m + mate.grow_m
         if math.hypot(tx, ty) > reach + math.hypot(half_l, half_w):
             continue  # entirely outside the crop square
+        tth = wrap_angle(bth - ath)
         c, s = math.cos(tth), math.sin(tth)
         index.append(k)
         # per row: the frame's row, the offset, the half size
@@ -330,9 +342,9 @@ def inside_teammates(
     uv = table[:, :2] @ points_xy.T  # (2K, M)
     uv += table[:, 2:3]
     np.abs(uv, out=uv)
-    # a − b ≤ 0 exactly when a ≤ b in IEEE arithmetic, so this is the plain box test.
-    uv -= table[:, 3:4]
-    inside: NDArray[Any] = np.maximum(uv[0::2], uv[1::2]) <= 0.0
+    within = uv <= table[:, 3:4]
+    inside: NDArray[Any] = within[0::2]
+    inside &= within[1::2]
     return index, inside
 
 
