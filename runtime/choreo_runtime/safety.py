@@ -207,10 +207,11 @@ class ObstacleCloud:
         return out
 
 
-@dataclass(frozen=True)
-class SafetyState:
+class SafetyState(NamedTuple):
     """The stop flags and what they were decided on. Distances are from the bumper (m);
-    `inf` when the lane is empty; the limits are the stop distances at the current speed."""
+    `inf` when the lane is empty; the limits are the stop distances at the current speed;
+    `side_margin_m` is how far beyond the robot's sides the lanes reached (widened for the
+    cloud's age). A named tuple: one is made per decision."""
 
     stop_front: bool = False
     stop_rear: bool = False
@@ -219,7 +220,6 @@ class SafetyState:
     front_limit_m: float = 0.0
     rear_limit_m: float = 0.0
     side_margin_m: float = 0.0
-    """How far beyond the robot's sides the lanes reached (widened for the cloud's age)."""
 
     @property
     def label(self) -> str:
