@@ -498,8 +498,8 @@ def walking_lane_distances(
     lo, hi = _extremes(lanes.along(in_narrow))
     between = lanes.inside(wide)
     between ^= in_narrow  # the narrow lanes lie within the wide ones
-    if np.count_nonzero(between):
-        ask = np.flatnonzero(between)
+    ask = between.nonzero()[0]  # np.flatnonzero's, without its Python wrapper
+    if len(ask):
         along = lanes.along(ask)
         nearer = (along >= 0.0) & (along < lo)
         nearer |= (along < 0.0) & (along > hi)
@@ -559,7 +559,7 @@ def occupied_cells(
     flat = (ij @ np.array((float(n), 1.0))).astype(np.int64)
     marked = np.zeros(n * n, dtype=bool)
     marked[flat] = True
-    cells = np.flatnonzero(marked)
+    cells = marked.nonzero()[0]
     lookup = np.empty(n * n, dtype=np.int64)  # read only where a point is
     lookup[cells] = np.arange(len(cells))
     index: NDArray[Any] = lookup[flat]
@@ -780,7 +780,7 @@ class WalkingTest:
             every: NDArray[Any] = self._cropped[which]
             return every
         if rows.dtype == bool:
-            rows = self._rows = np.flatnonzero(rows)
+            rows = self._rows = rows.nonzero()[0]
         picked: NDArray[Any] = self._cropped[rows[which]]
         return picked
 
@@ -798,7 +798,8 @@ class WalkingTest:
             return np.zeros(len(index), dtype=bool)
         flags = self._flags
         if flags is None:
-            flags = self._flags = np.full(self._n, -1, dtype=np.int8)
+            flags = self._flags = np.empty(self._n, dtype=np.int8)
+            flags.fill(-1)
             flags[self._n_tested :] = 0
         todo = index[flags[index] < 0]
         if len(todo):
