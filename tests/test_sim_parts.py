@@ -51,18 +51,6 @@ def test_sub_step_poses_lie_on_the_arc_and_end_where_the_period_ends():
     assert motion.reach_m[0] == pytest.approx((0.8 + 0.67 * 1.0) * 0.1)
 
 
-def test_a_robot_stood_still_only_without_any_motion_in_the_period():
-    body = Kinematics([(0.0, 0.0, 0.0), (1.0, 0.0, 0.5)], ActuatorConfig(lag_s=0.3))
-    moving = body.advance([(0.5, 0.0), (0.0, 0.0)], 0.1, 10)
-    assert moving.stood_still().tolist() == [False, True]
-    # The first robot still rolls after a stop command (the lag): not standing yet.
-    coasting = body.advance([(0.0, 0.0), (0.0, 0.0)], 0.1, 10)
-    assert coasting.stood_still().tolist() == [False, True]
-    ideal = Kinematics([(0.0, 0.0, 3.0)])
-    assert ideal.advance([(0.0, 0.0)], 0.1, 10).stood_still().tolist() == [True]
-    assert ideal.advance([(0.0, 0.1)], 0.1, 10).stood_still().tolist() == [False]
-
-
 def test_a_first_order_lag_reaches_63_percent_after_one_time_constant():
     body = Kinematics([(0.0, 0.0, 0.0)], ActuatorConfig(lag_s=0.3))
     for _ in range(3):

@@ -100,14 +100,6 @@ class Motion:
         self._sub_poses = sub_poses
         self._sub_velocities = sub_velocities
 
-    def stood_still(self) -> NDArray[np.bool_]:
-        """(R,) which robots did not move at all: no executed velocity at any sub-step, and
-        the same pose at the end as at the start, bit for bit (so every sub-step pose is the
-        start pose too)."""
-        same: NDArray[np.bool_] = (self.end.view(np.int64) == self.start.view(np.int64)).all(axis=1)
-        same &= (self._sub_velocities == 0.0).all(axis=(1, 2))
-        return same
-
     def sub_poses(self, robots: Any) -> FloatArray:
         """(n, K + 1, 3) poses of the robots `robots` at the start and after each sub-step."""
         index = np.asarray(robots, dtype=np.int64)
