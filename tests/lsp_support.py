@@ -43,23 +43,6 @@ def held_deep_check(folder: str, name: str, text: str, uri: str, encoding: str) 
     return lsp.deep_diagnostics(name, text, uri, encoding)
 
 
-def is_running(pid: int) -> bool:
-    """True while process `pid` exists and is not a zombie (an orphan nobody reaped yet)."""
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    if not Path("/proc/self").exists():
-        return True  # no /proc to tell a zombie by
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False  # gone meanwhile
-    return state != "Z"
-
-
 def children(pid: int) -> set[int]:
     """The pids of process `pid`'s children (Linux's /proc; elsewhere none are found)."""
     found: set[int] = set()

@@ -29,6 +29,7 @@ from choreolang.parser import parse
 from choreolang.source import SourceFile, Span
 from tests import lsp_support
 from tests.conftest import EXAMPLES, ROOT
+from tests.processes import is_running
 
 PUBLISH = types.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS
 FIRST_DIAGNOSTICS_S = 1.0  # opening a file shows its errors within this
@@ -496,7 +497,7 @@ async def test_the_server_survives_a_crash_of_its_deep_worker(client: LanguageCl
     os.kill(pid, signal.SIGKILL if hasattr(signal, "SIGKILL") else signal.SIGTERM)
     died = rf"deep checker died .* checking {re.escape(uri)} version 1; .*worker pid (\d+)"
     restarted = int((await _logged(_log_of(client), died))[1])
-    assert restarted != pid and lsp_support.is_running(restarted)
+    assert restarted != pid and is_running(restarted)
     _replace(client, uri, VALID, 2)  # the next deep check runs in the new worker
     deep = await _settled(client, uri)
     assert (deep.version, _codes(deep)) == (2, _pipeline_codes(VALID))
@@ -620,7 +621,7 @@ async def _gone(pid: int, timeout_s: float = WAIT_S) -> bool:
     """Whether process `pid` ends within `timeout_s`."""
     loop = asyncio.get_running_loop()
     deadline = loop.time() + timeout_s
-    while lsp_support.is_running(pid):
+    while is_running(pid):
         if loop.time() > deadline:
             return False
         await asyncio.sleep(0.01)
@@ -680,7 +681,7 @@ async def test_a_deep_check_of_another_document_is_not_stopped(
     first = await run.deep_started(1)
     run.open(BROKEN, _uri())  # another document opens meanwhile
     assert (await run.publication(2, WAIT_S)).uri != run.uri
-    assert lsp_support.is_running(first)
+    assert is_running(first)
     run.open_gate()
     deep = await run.publication(3, WAIT_S)
     assert (deep.uri, deep.version, _codes(deep)) == (run.uri, 1, _pipeline_codes(VALID))
@@ -696,7 +697,7 @@ async def test_a_failing_deep_check_is_logged_and_the_worker_stays(
     await run.publication(1, WAIT_S)
     await _logged(lambda: run.logged, r"(?s)checking .* failed: .*no deep check of .* today")
     pid = run.server._deep_worker.pid
-    assert pid is not None and lsp_support.is_running(pid)
+    assert pid is not None and is_running(pid)
     run.open(BROKEN, _uri())  # the server carries on
     assert any(code.startswith("P") for code in _codes(await run.publication(2, WAIT_S)))
     await run.close()

@@ -32,6 +32,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.processes import is_running
+
 ROOT = Path(__file__).resolve().parents[2]
 RUNTIME = ROOT / "runtime"
 ROS_MODULES = (
@@ -115,18 +117,10 @@ def end_process(pid: int, first: int = signal.SIGINT, grace_s: float = 8.0) -> N
     """End the process `pid` (and its process group if it leads one): `first`, then SIGKILL."""
 
     def alive() -> bool:
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            return False
-        except PermissionError:
-            return True
-        # A zombie of ours is dead for this purpose; reap it if it is our child.
-        try:
-            done, _ = os.waitpid(pid, os.WNOHANG)
-            return done == 0
-        except ChildProcessError:
-            return True
+        # A zombie is dead for this purpose; reap it first if it is our child.
+        with contextlib.suppress(ChildProcessError):
+            os.waitpid(pid, os.WNOHANG)
+        return is_running(pid)
 
     if not alive():
         return
