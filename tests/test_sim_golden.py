@@ -18,8 +18,10 @@ import numpy as np
 import pytest
 from choreo_runtime.plan import Plan, load_plan
 
+from choreolang.pipeline import check_bytes
 from choreolang.sim import ActuatorConfig, SimConfig, simulate
 from choreolang.world import load_world
+from tests.compiler_support import plan_of
 
 TESTS = Path(__file__).resolve().parent
 WORLDS = TESTS.parent / "examples" / "worlds"
@@ -64,21 +66,12 @@ def trace_digest(arrays: dict[str, Any]) -> str:
 
 
 def grid_16_plan() -> Plan:
-    from choreolang.compiler import compile_program
-    from choreolang.pipeline import check_bytes
-    from choreolang.timeline import build
-
     rows = ";".join(",".join(f"R{4 * r + c + 1}" for c in range(4)) for r in range(4))
-    text = (
-        "robots " + " ".join(f"R{i}" for i in range(1, 17)) + "\n"
-        f"grid {rows} 2.6 1.6\nmove 4 0\nmove 6 20\nmove 4 -20\n"
-    )
+    robots = " ".join(f"R{i}" for i in range(1, 17))
+    text = f"robots {robots}\ngrid {rows} 2.6 1.6\nmove 4 0\nmove 6 20\nmove 4 -20\n"
     checked = check_bytes("grid-of-16.choreo", text.encode())
-    assert checked.program is not None and not any(d.is_error for d in checked.diagnostics)
-    show, _ = build(checked.program)
-    result = compile_program(checked.source, checked.program, show)
-    assert result.plan is not None
-    return load_plan(result.plan)
+    assert not any(d.is_error for d in checked.diagnostics)
+    return plan_of(text)
 
 
 def summary(name: str) -> dict[str, Any]:
