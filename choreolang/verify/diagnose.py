@@ -19,7 +19,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from choreo_runtime import Event, Plan
-from choreo_runtime.safety import SafetyConfig
 
 from choreolang import codes
 from choreolang.ast import Program
@@ -318,7 +317,7 @@ def lane_stop_diagnostic(instructions: Instructions, stop: LaneStop) -> Diagnost
     x, y, _ = stop.pose
     notes = [f"at {_t(stop.t_start_s)} {robot} is at ({x:.2f}, {y:.2f}) in the world"]
     if stop.beside_m is not None:
-        side = SafetyConfig().side_margin_m
+        side = stop.side_margin_m
         message = (
             f"{robot} would stop for {what} at {_t(stop.t_start_s)}: {what} is "
             f"{stop.beside_m:.2f} m beside {robot}, inside its stop lane ({side:.2f} m beyond "

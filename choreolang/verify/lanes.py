@@ -79,6 +79,8 @@ class LaneStop:
     """At `t_start_s`: how far the shape is from the bumper along the lane (0: beside it)."""
     beside_m: float | None
     """When beside (`ahead_m` 0): the free gap between the footprint's side and the shape."""
+    side_margin_m: float
+    """How far beyond the robot's sides its lanes reach (the runtime's `side_margin_m`)."""
     limit_m: float
     """The stop distance at the slot's speed at `t_start_s` ..."""
     threshold_m: float
@@ -157,6 +159,7 @@ def predict_lane_stops(
                         float(t[k]),
                         ahead,
                         beside,
+                        cfg.side_margin_m,
                         stop(abs(v)),
                         threshold,
                         v,
