@@ -38,8 +38,8 @@ def _frozen(text: str, world: World) -> bool:
 @pytest.mark.parametrize(
     "speed, length_m",
     [
-        # just inside the line the simulator draws (tests/test_verify_lanes.py's sweep: the
-        # robots froze from 3.119 m at the cruise speed 0.7 m/s, 3.231 m at 0.4, 3.038 at 1.0)
+        # just inside the line the simulator draws (benchmarks/bench_lane_stops.py: the robot
+        # froze from about 3.12 m at the cruise speed 0.7 m/s, 3.23 m at 0.4, 3.04 m at 1.0)
         ("", 3.12),
         ("", 3.3),
         ("speed 0.4", 3.235),

@@ -57,11 +57,11 @@ POINT_SPACING_M = 0.025
 """Spacing of the points sampled along walls and obstacles."""
 SPEED_SLACK_M_S = 0.12
 """How much faster than its slot a robot may be driving when it decides (module docstring).
-Measured in the simulator (ideal unicycle, tracking follower), a row driving at a box: the
-robots froze where the slot kept up to 0.045 m (at 0.4 m/s), 0.10 m (0.7 m/s) and 0.13 m
-(1.0 m/s) beyond the stop distance, as the stop distance 0.07–0.11 m/s faster would; this
-slack covers those by 0.03–0.05 m with `POSITION_SLACK_M` (tests/test_verify_lanes.py). With
-0.3 s actuator lag the robots lag their slots and stop later still."""
+`benchmarks/bench_lane_stops.py` drives a robot at a box in the simulator (ideal unicycle,
+tracking follower): it froze where its slot kept up to 0.03 m (at 0.4 m/s), 0.10 m (0.7 m/s)
+and 0.13 m (1.0 m/s) beyond the stop distance; with this slack and `POSITION_SLACK_M` the
+prediction allows 0.10, 0.135 and 0.17 m. With 0.3 s actuator lag the robots lag their slots
+and stop later still (tests/test_verify_lanes.py checks cases just inside the line)."""
 POSITION_SLACK_M = 0.02
 """How far off its slot (ahead, or sideways) a robot may be when it decides."""
 
