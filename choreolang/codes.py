@@ -527,9 +527,10 @@ FORMATION_TOO_LARGE = _register(
     "formation-too-large",
     _E,
     "A formation line more than 200 m wide or deep.",
-    "A show's formation fits a hall: the 1,024 robots of the verifier's benchmark stand in a "
-    "square 50 m across. A formation's turns are rounded on a radius larger than its widest "
-    "member's offset, so compiling and verifying take time and memory in proportion to its "
+    "A show's formation fits a hall: the 1,024 robots of the verifier's benchmark (32 rows "
+    "2.2 m apart, 1.8 m between neighbours) stand in 68 × 56 m. A formation's turns are "
+    "rounded on a radius larger than its widest member's offset, so compiling and verifying "
+    "take time and memory in proportion to its "
     "size (a row 1 km wide takes 20 s to check): the checker rejects one wider or deeper than "
     "200 m before compiling it. Often a number with too many digits.",
     "robots R1 R2\nrow R1,R2 0 999999999\nmove 2 0\n",
