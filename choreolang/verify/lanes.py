@@ -106,9 +106,6 @@ def predict_lane_stops(
     starts, ends = window_ranges(len(t), boxes)
     h = cfg.crop_half_size_m
     side_m = cfg.side_margin_m + POSITION_SLACK_M
-    # The signed speed and the heading of every slot at every sample.
-    speed = fleet.vx * fleet.cos + fleet.vy * fleet.sin
-    heading = np.arctan2(fleet.sin, fleet.cos)
     robots: dict[int, tuple[SafetyMonitor, list[float]]] = {}
     reach_m = _reach_m(fleet, cfg)
     found: list[LaneStop] = []
@@ -133,10 +130,10 @@ def predict_lane_stops(
                 robots[i] = (monitor, table)
             monitor, kappas = robots[i]
             for k in range(int(starts[w]), int(ends[w]) + 1):
-                v = float(speed[i, k])
+                c, sn = float(fleet.cos[i, k]), float(fleet.sin[i, k])
+                v = float(fleet.vx[i, k]) * c + float(fleet.vy[i, k]) * sn  # signed speed
                 if abs(v) < 1e-3 or not _stays(shape, float(t[k])):
                     continue
-                c, sn = float(fleet.cos[i, k]), float(fleet.sin[i, k])
                 dx, dy = near[:, 0] - fleet.x[i, k], near[:, 1] - fleet.y[i, k]
                 px, py = c * dx + sn * dy, c * dy - sn * dx
                 crop = (np.abs(px) <= h) & (np.abs(py) <= h)
@@ -151,7 +148,7 @@ def predict_lane_stops(
                 if ahead < threshold:
                     beside = _beside_m(lane, monitor) if ahead == 0.0 else None
                     short = threshold - ahead if beside is None else side_m - beside
-                    pose = (float(fleet.x[i, k]), float(fleet.y[i, k]), float(heading[i, k]))
+                    pose = (float(fleet.x[i, k]), float(fleet.y[i, k]), math.atan2(sn, c))
                     at = LaneStop(
                         fleet.roles[i],
                         None if shape.kind == ROOM else shape.name,
