@@ -7,7 +7,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 EXIT_OK = 0
 EXIT_FAILED = 1  # a collision, or a robot that failed (error state, refused, never started)
@@ -44,6 +44,15 @@ def add_parser(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     simulate.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     simulate.add_argument(
+        "--workers",
+        metavar="N|auto",
+        default="auto",
+        help="processes stepping the robots' runtimes, with the same results as one: 1 steps "
+        "them all in this process; auto (the default) uses every core when the run is long "
+        "enough to pay for starting workers (about 20,000 robot-steps: 50 robots for 40 s), "
+        "else 1",
+    )
+    simulate.add_argument(
         "--realtime",
         action="store_true",
         help="watch the run live in a window, at real time (needs a display)",
@@ -63,6 +72,17 @@ def add_parser(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 def _error(message: str) -> int:
     print(f"choreo: error: {message}", file=sys.stderr)
     return EXIT_USAGE
+
+
+def parse_workers(text: str) -> int | Literal["auto"] | None:
+    """`--workers`: a whole number ≥ 1 or "auto"; None for anything else."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        n = int(text)
+    except ValueError:
+        return None
+    return n if n >= 1 else None
 
 
 def has_display() -> bool:
@@ -128,6 +148,9 @@ def _compile(path: str, fleet: str | None = None) -> Any:
 def _run_simulate(args: argparse.Namespace) -> int:
     from choreolang.world import WorldError, load_world, open_floor
 
+    workers = parse_workers(args.workers)
+    if workers is None:
+        return _error(f"--workers must be a whole number ≥ 1 or 'auto', got {args.workers!r}")
     if args.realtime and not has_display():
         return _error(
             "--realtime needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); run "
@@ -140,11 +163,12 @@ def _run_simulate(args: argparse.Namespace) -> int:
         world = load_world(args.world) if args.world else open_floor()
     except WorldError as error:
         return _error(str(error))
-    from choreolang.sim import Simulation, SimulationError
+    from choreolang.sim import SimConfig, Simulation, SimulationError
     from choreolang.sim import metrics as sim_metrics
 
     try:
-        sim = Simulation(plan, world, controller=args.controller, seed=args.seed)
+        config = SimConfig(workers=workers)
+        sim = Simulation(plan, world, controller=args.controller, seed=args.seed, config=config)
     except SimulationError as error:
         return _error(str(error))
     out = Path(args.out)
@@ -153,8 +177,11 @@ def _run_simulate(args: argparse.Namespace) -> int:
     except OSError as error:
         return _error(f"cannot create '{out}': {error.strerror or error}")
     on_step = _live(sim) if args.realtime else None
-    with _progress(sim) as progress:
-        sim.run(progress=progress, on_step=on_step)
+    try:
+        with _progress(sim) as progress:
+            sim.run(progress=progress, on_step=on_step)
+    except SimulationError as error:  # a worker process failed
+        return _error(str(error))
     from choreolang.sim import SimResult
 
     result = SimResult(sim_metrics.compute(sim), sim)

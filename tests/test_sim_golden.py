@@ -9,6 +9,7 @@ every control step's poses, commands, slots, plan times, modes and stop flags, r
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 from pathlib import Path
@@ -74,8 +75,11 @@ def grid_16_plan() -> Plan:
     return plan_of(text)
 
 
-def summary(name: str) -> dict[str, Any]:
+def summary(name: str, workers: int = 1) -> dict[str, Any]:
+    """What is pinned of run `name`, simulated with `workers` processes (`SimConfig`)."""
     plan_name, world_name, controller, seed, config = RUNS[name]
+    if workers != 1:
+        config = dataclasses.replace(config or SimConfig(), workers=workers)
     if plan_name == GRID_16:
         plan = grid_16_plan()
     else:

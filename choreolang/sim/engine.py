@@ -30,7 +30,7 @@ import time
 import typing
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from choreo_runtime.layered import LayeredScan
@@ -53,6 +53,17 @@ from choreolang.sim.lidar import (
 )
 from choreolang.sim.network import Network, NetworkConfig
 from choreolang.sim.shared_plan import SharedPlan
+from choreolang.sim.workers import (
+    CLOUD,
+    MESSAGE,
+    POSE,
+    STEP,
+    Failure,
+    Route,
+    WorkerPool,
+    auto_workers,
+    worker_groups,
+)
 from choreolang.sim.world_state import WorldState
 from choreolang.world import World
 
@@ -94,6 +105,11 @@ class SimConfig:
     """A robot this close to its last slot, and standing, has settled."""
     runtime: RuntimeConfig | None = None
     """The runtime configuration of every robot (its control period is set from here)."""
+    workers: int | Literal["auto"] = 1
+    """Processes that step the robots' runtimes: 1 steps them all in this process; n > 1
+    hands some to n − 1 worker processes (never more than one per robot), with the same
+    results bit for bit (see `choreolang.sim.workers`); "auto": one per core when the run is
+    long enough to pay for starting them (`workers.auto_workers`), else 1."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.control_period_s) and 0.0 < self.control_period_s <= 0.1):
@@ -103,6 +119,14 @@ class SimConfig:
             )
         if not (isinstance(self.substeps, int) and self.substeps >= 1):
             raise SimulationError(f"substeps must be a whole number ≥ 1, got {self.substeps!r}")
+        if self.workers != "auto" and not (
+            isinstance(self.workers, int)
+            and not isinstance(self.workers, bool)
+            and self.workers >= 1
+        ):
+            raise SimulationError(
+                f"workers must be a whole number ≥ 1 or 'auto', got {self.workers!r}"
+            )
         for name in ("robot_height_m", "start_timeout_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
@@ -230,6 +254,7 @@ class Simulation:
         # One plan for all: a teammate's slot at a scan's stamp is evaluated once, not by
         # every robot (see shared_plan).
         shared = typing.cast(Plan, SharedPlan(plan))
+        self._shared_plan = shared
         try:
             self.runtimes = [
                 RobotRuntime(shared, role, controller, plan_origin=origin, config=runtime_config)
@@ -283,6 +308,9 @@ class Simulation:
         self.formation_start_s: float | None = None
         """True time of the earliest agreed start: plan time 0 of the world."""
         self.wall_time_s = 0.0
+        self.workers_wall_time_s = 0.0
+        self.worker_pids: list[int] = []
+        """The process ids of the latest run's workers (ended when `run` returns)."""
         self._clouds: list[tuple[float, int, float, LayeredScan]] = []
         self._next_scan_s = 0.0
         self.last_outputs: list[StepOutput] = []
@@ -304,6 +332,9 @@ class Simulation:
         robots' `_receivers`, in its order. A perfect network delivers every copy of a
         broadcast at once, to that very list."""
         self.done_reason: str | None = None
+        self._pool: WorkerPool | None = None
+        """The worker processes while `run` steps with them (`SimConfig.workers` > 1)."""
+        self._teammate_routes: dict[int, Route] = {}
 
     # --- clocks -----------------------------------------------------------------------------
 
@@ -326,23 +357,27 @@ class Simulation:
         present = ws.present(wt)
         spectators = ws.spectator_positions(wt)
         poses = self.body.poses
-        for i, (x, y, th) in enumerate(poses.tolist()):
-            self.runtimes[i].on_pose(t + offsets[i], x, y, th)
-        if t + 1e-9 >= self._next_scan_s:
-            self._scan(t, poses, present, spectators)
-            self._next_scan_s += self.lidar.period_s
-        self._deliver_clouds(t)
-        self._deliver_messages(t)
-        outputs = []
-        for i, rt in enumerate(self.runtimes):
-            out = rt.step(t + offsets[i])
-            outputs.append(out)
+        if self._pool is not None:
+            outputs = self._step_with_workers(self._pool, t, poses, present, spectators)
+        else:
+            for i, (x, y, th) in enumerate(poses.tolist()):
+                self.runtimes[i].on_pose(t + offsets[i], x, y, th)
+            if t + 1e-9 >= self._next_scan_s:
+                self._scan(t, poses, present, spectators)
+                self._next_scan_s += self.lidar.period_s
+            for i, arrival, stamp, cloud in self._due_clouds(t):
+                self.runtimes[i].on_cloud(arrival, stamp, cloud)
+            self._deliver_messages(t)
+            outputs = [rt.step(t + offsets[i]) for i, rt in enumerate(self.runtimes)]
+        roles = self.roles
+        events = self.trace.events
+        for i, out in enumerate(outputs):
             if out.sync_message is not None:
-                self.network.broadcast(t, rt.role, self._teammates_of[i], out.sync_message)
+                self.network.broadcast(t, roles[i], self._teammates_of[i], out.sync_message)
             if out.state is not None:
-                self.network.broadcast(t, rt.role, self._teammates_of[i], out.state)
+                self.network.broadcast(t, roles[i], self._teammates_of[i], out.state)
             for event in out.events:
-                self.trace.events.append((t, rt.role, event))
+                events.append((t, roles[i], event))
         self.last_outputs = outputs
         self._note_starts()
         commands = np.array([(o.command.v_m_s, o.command.omega_rad_s) for o in outputs])
@@ -353,6 +388,78 @@ class Simulation:
         self.contacts.update(t, motion, present, spectators, after)
         self.step_index += 1
         self.t_s = round((self.step_index) * cfg.control_period_s, 9)
+
+    def _step_with_workers(
+        self,
+        pool: WorkerPool,
+        t: float,
+        poses: FloatArray,
+        present: tuple[bool, ...],
+        spectators: FloatArray,
+    ) -> list[StepOutput]:
+        """The robots' part of `step` with workers (see `choreolang.sim.workers`): the same
+        calls per robot as in-process; the outputs of all, in robot order."""
+        offsets = self._offsets
+        pose_list = poses.tolist()
+        scan = t + 1e-9 >= self._next_scan_s
+        # A scan whose clouds arrive only later is cast while the workers step.
+        later = scan and t + self.lidar.latency_s > t + 1e-9
+        if scan and not later:
+            self._scan(t, poses, present, spectators)
+            self._next_scan_s += self.lidar.period_s
+        clouds = self._due_clouds(t)
+        index = self._role_index
+        known = self._teammate_routes
+        messages = []
+        for arrival, _, msg, recipients in self.network.due_together(t):
+            route = known.get(id(recipients))
+            if route is None:  # some copies lost or late
+                route = pool.route(index[r] for r in recipients)
+            messages.append((arrival, msg, route))
+        final_s = self.plan.duration if self.all_started else None
+        pool.send_step(
+            t,
+            pose_list,
+            [(seq, *cloud) for seq, cloud in enumerate(clouds)],
+            [(seq, *message) for seq, message in enumerate(messages)],
+            final_s,
+        )
+        if later:
+            self._scan(t, poses, present, spectators)
+            self._next_scan_s += self.lidar.period_s
+        # This process's robots, meanwhile.
+        here = pool.owner
+        runtimes = self.runtimes
+        outputs: list[StepOutput | None] = [None] * len(runtimes)
+        failure = None
+        key = (POSE, 0)
+        try:
+            for i in pool.own:
+                key = (POSE, i)
+                x, y, th = pose_list[i]
+                runtimes[i].on_pose(t + offsets[i], x, y, th)
+            for seq, (i, arrival, stamp, cloud) in enumerate(clouds):
+                if here[i] < 0:
+                    key = (CLOUD, seq)
+                    runtimes[i].on_cloud(arrival, stamp, cloud)
+            for seq, (arrival, msg, (own, _)) in enumerate(messages):
+                key = (MESSAGE, seq)
+                if isinstance(msg, SyncMessage):
+                    for i in own:
+                        runtimes[i].on_sync_message(arrival + offsets[i], msg)
+                else:
+                    for i in own:
+                        runtimes[i].on_teammate_state(msg)
+            for i in pool.own:
+                key = (STEP, i)
+                outputs[i] = runtimes[i].step(t + offsets[i])
+        except Exception as error:
+            failure = Failure(key, error)
+        theirs = pool.collect(outputs)
+        if failure is not None or theirs is not None:
+            first = min((f for f in (failure, theirs) if f is not None), key=lambda f: f.key)
+            raise first.error
+        return typing.cast(list[StepOutput], outputs)
 
     def _scan(
         self, t: float, poses: FloatArray, present: tuple[bool, ...], spectators: FloatArray
@@ -394,17 +501,21 @@ class Simulation:
         for i, cloud in enumerate(layered):
             self._clouds.append((arrival, i, t, cloud))
 
-    def _deliver_clouds(self, t: float) -> None:
+    def _due_clouds(self, t: float) -> list[tuple[int, float, float, LayeredScan]]:
+        """The clouds arriving by t that a LIDAR was not silent for, taken off the queue, in
+        order of arrival: (robot, arrival, stamp — on the robot's clock —, scan)."""
         if not self._clouds or self._clouds[0][0] > t + 1e-9:
-            return
+            return []
         due = [c for c in self._clouds if c[0] <= t + 1e-9]
         self._clouds = [c for c in self._clouds if c[0] > t + 1e-9]
+        out = []
         for arrival, i, stamp, cloud in due:
             role = self.roles[i]
             if self.world_state.lidar_silent(role, self.world_time(arrival)):
                 continue
             off = self._offsets[i]
-            self.runtimes[i].on_cloud(arrival + off, stamp + off, cloud)
+            out.append((i, arrival + off, stamp + off, cloud))
+        return out
 
     def _deliver_messages(self, t: float) -> None:
         index = self._role_index
@@ -514,24 +625,69 @@ class Simulation:
         `until_s`: stop earlier, at that simulated time (a benchmark of the first part of a
         run).
 
-        `wall_time_s` is the time of this loop alone.
+        `wall_time_s` is the time of this loop alone; `workers_wall_time_s` that of starting
+        the worker processes and of getting their runtimes back at the end (0 without).
         """
         clock = time.perf_counter
+        local = self.runtimes
+        began = clock()
+        pool = self._start_workers()
+        self.workers_wall_time_s = 0.0 if pool is None else clock() - began
         began = clock()
         excluded = 0.0
-        while not self._finished() and (until_s is None or self.t_s < until_s):
-            self.step()
-            if on_step is not None or (progress is not None and self.step_index % 50 == 0):
-                pause = clock()
-                if on_step is not None:
-                    on_step(self)
-                if progress is not None and self.step_index % 50 == 0:
-                    progress(self.t_s, self.expected_duration_s())
-                excluded += clock() - pause
-        self.wall_time_s = clock() - began - excluded
+        try:
+            while not self._finished() and (until_s is None or self.t_s < until_s):
+                self.step()
+                if on_step is not None or (progress is not None and self.step_index % 50 == 0):
+                    pause = clock()
+                    if on_step is not None:
+                        on_step(self)
+                    if progress is not None and self.step_index % 50 == 0:
+                        progress(self.t_s, self.expected_duration_s())
+                    excluded += clock() - pause
+            self.wall_time_s = clock() - began - excluded
+            if pool is not None:
+                began = clock()
+                self.runtimes = pool.finish()
+                self.workers_wall_time_s += clock() - began
+        except BaseException:
+            if pool is not None:
+                pool.close()
+                self.runtimes = local  # the workers' robots as they were when the run began
+            raise
+        finally:
+            self._pool = None
         for rt in self.runtimes:
             self.trace.mode_reasons[rt.role] = rt.reason
         return self.trace
+
+    def _start_workers(self) -> WorkerPool | None:
+        """The worker processes of `SimConfig.workers` (None: one process does all), with
+        `runtimes` holding a `RemoteRuntime` for each robot a worker steps."""
+        cfg = self.config
+        workers = cfg.workers
+        if workers == "auto":
+            workers = auto_workers(
+                len(self.roles), self.expected_duration_s() / cfg.control_period_s
+            )
+        groups = worker_groups(len(self.roles), workers)
+        if not groups:
+            return None
+        self._pool = pool = WorkerPool(
+            self.plan, self._shared_plan, self.runtimes, self._offsets, groups
+        )
+        self._teammate_routes = {
+            id(mates): pool.route(self._role_index[r] for r in mates)
+            for mates in self._teammates_of
+        }
+        """`_to_teammates` for the workers: a list of `_teammates_of` (by identity) → its
+        `WorkerPool.route`."""
+        self.runtimes = [
+            rt if remote is None else typing.cast(RobotRuntime, remote)
+            for rt, remote in zip(self.runtimes, pool.remote, strict=True)
+        ]
+        self.worker_pids = pool.pids
+        return pool
 
     @property
     def contact_list(self) -> list[Contact]:

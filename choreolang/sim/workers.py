@@ -1,0 +1,533 @@
+"""The robots' runtimes in worker processes: `Simulation.run` with `SimConfig.workers` > 1.
+
+Within one control step the robots are independent: each gets its pose, the clouds and the
+network messages that have arrived (a message broadcast in step k arrives in step k + 1 at the
+earliest), and then steps. Everything that couples them — the network's random draws and
+deliveries, the kinematics and its noise, the ray casting, the contacts — stays in the main
+process, in the order of the in-process loop. So a step with workers is:
+
+1. the main process works out what every robot gets (poses, the clouds and messages due) and
+   sends each worker ONE message with its robots' share (a message addressed to several of a
+   worker's robots goes once, with their indices);
+2. meanwhile it steps its own robots (and casts this step's rays when their clouds arrive
+   only later, `latency_s` > 0);
+3. it receives each worker's ONE reply — its robots' `StepOutput`s, modes and agreed start
+   instants (and, once every start is known, their last slots for `_settled`) — and goes on
+   as the in-process loop does: broadcasts in robot order, kinematics, contacts.
+
+The runtimes are the robots' own `RobotRuntime`s, moved to the workers by pickling (the plan
+goes once, as its bytes, and each worker keeps its own `SharedPlan`: a pure cache). The same
+calls with the same floats in the same order per robot give the same results, bit for bit.
+While the run lasts, `Simulation.runtimes` holds a `RemoteRuntime` (mode, start instant, last
+slot) for each robot in a worker; when it ends, the workers pickle their runtimes back and
+`Simulation.runtimes` holds the real, final objects again.
+
+Workers start with the `forkserver` method (where there is one; else `spawn`): forking the
+main process itself would copy whatever threads it runs (the CLI's progress bar, a live view)
+in the middle of what they hold. A worker ignores SIGINT (Ctrl-C interrupts the main
+process, which stops the workers) and ends when its pipe closes, so it never outlives the main
+process for long. A worker that raises hands its exception back (raised again in the main
+process, as it would have been in-process); one that dies or stops answering within
+`REPLY_TIMEOUT_S` is a `SimulationError`.
+"""
+
+from __future__ import annotations
+
+import io
+import multiprocessing
+import multiprocessing.connection
+import os
+import pickle
+import signal
+import socket
+import subprocess
+import sys
+import time
+import traceback
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+from choreo_runtime.plan import Plan, load_plan
+from choreo_runtime.robot import RobotRuntime, StepOutput
+from choreo_runtime.sync import SyncMessage
+
+from choreolang.sim.shared_plan import SharedPlan
+
+REPLY_TIMEOUT_S = 300.0
+"""Give up on a worker that has not answered one request for this long (a step of a
+thousand robots takes well under a second)."""
+START_TIMEOUT_S = 120.0
+"""... or that has not started (and loaded its runtimes) this long after it was asked to."""
+PROTOCOL = pickle.HIGHEST_PROTOCOL
+
+POSE, CLOUD, MESSAGE, STEP = range(4)
+"""The phases of a robot's step, in the in-process loop's order: what fails first there
+is the exception raised (`Failure.key`)."""
+
+_STEP, _FINISH = "step", "finish"
+
+Route = tuple[list[int], list[list[int]]]
+"""`WorkerPool.route`."""
+
+
+MAIN_WORK_ROBOTS = (1.0, 0.08)
+"""The main process's own share of a step — ray casting, the network, kinematics, contacts,
+and sending and receiving the workers' parts — as robots' runtimes: a + b × robots of them
+(measured: see `worker_groups`)."""
+
+
+def worker_groups(robots: int, workers: int) -> list[list[int]]:
+    """Which robots each worker process steps when `workers` processes share `robots`
+    (the main process keeps the others, the first ones); [] when one process does all.
+
+    The main process also does the simulator's own work (`MAIN_WORK_ROBOTS`), so it keeps
+    fewer robots than a worker: as many that it is as busy as each worker."""
+    processes = min(workers, robots)
+    if processes <= 1:
+        return []
+    a, b = MAIN_WORK_ROBOTS
+    share = robots / processes - (processes - 1) / processes * (a + b * robots)
+    keep = max(0, min(robots - (processes - 1), round(share)))
+    rest = robots - keep
+    groups = []
+    first = keep
+    for w in range(processes - 1):
+        n = rest // (processes - 1) + (1 if w < rest % (processes - 1) else 0)
+        groups.append(list(range(first, first + n)))
+        first += n
+    return groups
+
+
+AUTO_MIN_ROBOT_STEPS = 20_000
+"""`SimConfig.workers = "auto"` starts workers for a run of at least this many robot-steps
+(robots × expected control steps): about 5 s of the robots' runtimes at ~250 µs a robot-step,
+against ~0.3–0.5 s to start a worker (a fresh interpreter importing numpy and the runtime)."""
+
+
+def cores() -> int:
+    """The processors this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def auto_workers(robots: int, steps: float) -> int:
+    """The processes `"auto"` uses for `robots` over about `steps` control steps: one per
+    core (at most one per robot) when the run is long enough to pay for starting them
+    (`AUTO_MIN_ROBOT_STEPS`), else 1."""
+    if robots * steps < AUTO_MIN_ROBOT_STEPS:
+        return 1
+    return max(1, min(cores(), robots))
+
+
+class WorkerError(Exception):
+    """A worker's exception that could not be pickled back: its type name and text."""
+
+
+class Failure:
+    """An exception raised while stepping robots, with where the in-process loop would have
+    met it: (phase, position in that phase's sequence)."""
+
+    def __init__(self, key: tuple[int, int], error: BaseException) -> None:
+        self.key = key
+        self.error = error
+
+
+# --- the plan travels as a reference -------------------------------------------------------
+
+
+class _Pickler(pickle.Pickler):
+    """Pickles runtimes with their plan (and shared plan) as references to the receiver's."""
+
+    def __init__(self, file: io.BytesIO, plans: dict[int, str]) -> None:
+        super().__init__(file, PROTOCOL)
+        self._plans = plans
+
+    def persistent_id(self, obj: Any) -> str | None:
+        return self._plans.get(id(obj))
+
+
+class _Unpickler(pickle.Unpickler):
+    def __init__(self, file: io.BytesIO, plans: dict[str, Any]) -> None:
+        super().__init__(file)
+        self._plans = plans
+
+    def persistent_load(self, pid: Any) -> Any:
+        return self._plans[pid]
+
+
+def dump_runtimes(runtimes: Sequence[RobotRuntime], plans: dict[str, Any]) -> bytes:
+    """`runtimes` pickled, with the objects in `plans` (name → object) left as references."""
+    buffer = io.BytesIO()
+    _Pickler(buffer, {id(obj): name for name, obj in plans.items()}).dump(list(runtimes))
+    return buffer.getvalue()
+
+
+def load_runtimes(data: bytes, plans: dict[str, Any]) -> list[RobotRuntime]:
+    """The runtimes of `dump_runtimes`, their plan references resolved by `plans`."""
+    runtimes: list[RobotRuntime] = _Unpickler(io.BytesIO(data), plans).load()
+    return runtimes
+
+
+# --- the worker process --------------------------------------------------------------------
+
+
+def serve(fd: int) -> None:
+    """A worker on the socket `fd`: load the runtimes it is sent, then answer requests until
+    told to finish (or the socket closes: the main process ended)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    conn = multiprocessing.connection.Connection(fd)
+    try:
+        plan_bytes, runtimes_bytes, offsets, indices = pickle.loads(conn.recv_bytes())
+    except (EOFError, OSError):
+        return
+    try:
+        plan = load_plan(plan_bytes)
+        plans = {"plan": plan, "shared": SharedPlan(plan)}
+        runtimes = load_runtimes(runtimes_bytes, plans)
+    except Exception as error:  # handed back to the main process
+        _send(conn, ("error", _portable(error)))
+        return
+    _send(conn, ("ready", os.getpid()))
+    while True:
+        try:
+            request = pickle.loads(conn.recv_bytes())
+        except (EOFError, OSError):
+            return
+        kind = request[0]
+        if kind == _STEP:
+            reply: Any = _step(runtimes, offsets, indices, request)
+        elif kind == _FINISH:
+            _send_bytes(conn, dump_runtimes(runtimes, plans))
+            return
+        else:  # a slot query: (kind, plan time)
+            reply = ("slots", [rt.slot_world(request[1]) for rt in runtimes])
+        if not _send(conn, reply):
+            return
+
+
+def _step(
+    runtimes: list[RobotRuntime], offsets: list[float], indices: list[int], request: Any
+) -> Any:
+    """One control step of the worker's robots: (outputs, modes, start instants, last slots)
+    or ("error", failure)."""
+    _, t, poses, clouds, messages, final_s = request
+    key = (POSE, 0)
+    try:
+        for k, (rt, (x, y, th)) in enumerate(zip(runtimes, poses, strict=True)):
+            key = (POSE, indices[k])
+            rt.on_pose(t + offsets[k], x, y, th)
+        for seq, k, arrival, stamp, cloud in clouds:
+            key = (CLOUD, seq)
+            runtimes[k].on_cloud(arrival, stamp, cloud)
+        for seq, arrival, msg, local in messages:
+            key = (MESSAGE, seq)
+            if isinstance(msg, SyncMessage):
+                for k in local:
+                    runtimes[k].on_sync_message(arrival + offsets[k], msg)
+            else:
+                for k in local:
+                    runtimes[k].on_teammate_state(msg)
+        outputs = []
+        for k, rt in enumerate(runtimes):
+            key = (STEP, indices[k])
+            outputs.append(rt.step(t + offsets[k]))
+        modes = [rt.mode for rt in runtimes]
+        starts = [rt.sync.start_s for rt in runtimes]
+        slots = None if final_s is None else [rt.slot_world(final_s) for rt in runtimes]
+    except Exception as error:  # raised again in the main process
+        return ("error", Failure(key, _portable(error)))
+    return ("ok", outputs, modes, starts, slots)
+
+
+def _portable(error: BaseException) -> BaseException:
+    """`error` if it survives pickling, else a WorkerError with its type, text and traceback."""
+    try:
+        pickle.loads(pickle.dumps(error, PROTOCOL))
+    except Exception:  # any failure to pickle
+        text = "".join(traceback.format_exception(type(error), error, error.__traceback__))
+        return WorkerError(f"{type(error).__name__}: {error}\n{text}")
+    return error
+
+
+def _send(conn: multiprocessing.connection.Connection, reply: Any) -> bool:
+    return _send_bytes(conn, pickle.dumps(reply, PROTOCOL))
+
+
+def _send_bytes(conn: multiprocessing.connection.Connection, data: bytes) -> bool:
+    try:
+        conn.send_bytes(data)
+    except (BrokenPipeError, OSError):
+        return False
+    return True
+
+
+# --- the main process's side ---------------------------------------------------------------
+
+
+class _Sync:
+    __slots__ = ("start_s",)
+
+    def __init__(self, start_s: float | None) -> None:
+        self.start_s = start_s
+
+
+class RemoteRuntime:
+    """What the simulation reads of a runtime that steps in a worker: its role, mode, agreed
+    start (`sync.start_s`) and last slot, as of the latest step. Anything else is asked of the
+    real runtime, which `Simulation.runtimes` holds again once the run has ended."""
+
+    def __init__(self, runtime: RobotRuntime, pool: WorkerPool, worker: int, local: int) -> None:
+        self.role = runtime.role
+        self.mode = runtime.mode
+        self.sync = _Sync(runtime.sync.start_s)
+        self._pool = pool
+        self._where = (worker, local)
+        self._final: tuple[float | None, Any] | None = None
+
+    def slot_world(self, plan_time_s: float, role: str | None = None) -> Any:
+        """`RobotRuntime.slot_world` of the runtime in the worker."""
+        if role is None and self._final is not None and self._final[0] == plan_time_s:
+            return self._final[1]
+        if role is not None and role != self.role:
+            raise AttributeError("only a remote runtime's own slot can be asked for")
+        return self._pool.slot(self._where, plan_time_s)
+
+    def __getattr__(self, name: str) -> Any:
+        raise AttributeError(
+            f"the runtime of {self.role} runs in a worker process until the run ends; "
+            f"its {name!r} is not available before"
+        )
+
+
+class _Worker:
+    """One worker process: `python -c` serving on one end of a socket pair."""
+
+    def __init__(self, name: str, group: Sequence[int]) -> None:
+        self.name = name
+        self.indices = list(group)
+        self.local = {i: k for k, i in enumerate(group)}
+        mine, theirs = socket.socketpair()
+        with mine, theirs:
+            # The caller's import path (a script may have added to it): the pickled
+            # runtimes' classes must be found there too.
+            code = (
+                f"import sys; sys.path[:0] = {sys.path!r}; "
+                f"from choreolang.sim.workers import serve; serve({theirs.fileno()})"
+            )
+            # A session of its own: Ctrl-C in a terminal goes to the main process only,
+            # which then ends the worker.
+            self.process = subprocess.Popen(
+                [sys.executable, "-c", code],
+                pass_fds=[theirs.fileno()],
+                stdin=subprocess.DEVNULL,
+                start_new_session=True,
+            )
+            self.conn = multiprocessing.connection.Connection(mine.detach())
+
+    @property
+    def alive(self) -> bool:
+        return self.process.poll() is None
+
+
+class WorkerPool:
+    """The worker processes of one run and which robots each steps (see the module
+    docstring). `own` are the robots the main process keeps."""
+
+    def __init__(
+        self,
+        plan: Plan,
+        shared: Any,
+        runtimes: Sequence[RobotRuntime],
+        offsets: Sequence[float],
+        groups: Sequence[Sequence[int]],
+    ) -> None:
+        """Start one worker for each of `groups` (robot indices; the rest stay here)."""
+        self._plans: dict[str, Any] = {"plan": plan, "shared": shared}
+        self._runtimes = list(runtimes)
+        self.workers: list[_Worker] = []
+        self.remote: list[RemoteRuntime | None] = [None] * len(runtimes)
+        self.owner = [-1] * len(runtimes)
+        """Robot index → worker index (−1: the main process)."""
+        plan_bytes = plan.to_bytes()
+        try:
+            for w, group in enumerate(groups):  # all start at once, then get their robots
+                self.workers.append(_Worker(f"{w + 1}", group))
+            for w, (worker, group) in enumerate(zip(self.workers, groups, strict=True)):
+                setup = (
+                    plan_bytes,
+                    dump_runtimes([runtimes[i] for i in group], self._plans),
+                    [float(offsets[i]) for i in group],
+                    list(group),
+                )
+                self._send(worker, pickle.dumps(setup, PROTOCOL))
+                for k, i in enumerate(group):
+                    self.owner[i] = w
+                    self.remote[i] = RemoteRuntime(runtimes[i], self, w, k)
+            for worker in self.workers:
+                reply = self._receive(worker, START_TIMEOUT_S)
+                if reply[0] != "ready":
+                    raise reply[1]
+        except BaseException:
+            self.close()
+            raise
+        self.own = [i for i, w in enumerate(self.owner) if w < 0]
+        """The robots the main process steps."""
+
+    def route(self, robots: Iterable[int]) -> Route:
+        """Who of `robots` gets a message: (those the main process steps, per worker the
+        local indices of its robots among them)."""
+        own: list[int] = []
+        theirs: list[list[int]] = [[] for _ in self.workers]
+        for i in robots:
+            w = self.owner[i]
+            if w < 0:
+                own.append(i)
+            else:
+                theirs[w].append(self.workers[w].local[i])
+        return own, theirs
+
+    @property
+    def pids(self) -> list[int]:
+        """The workers' process ids."""
+        return [w.process.pid for w in self.workers]
+
+    # --- one step ---------------------------------------------------------------------------
+
+    def send_step(
+        self,
+        t: float,
+        poses: list[list[float]],
+        clouds: Iterable[tuple[int, int, float, float, Any]],
+        messages: Iterable[tuple[int, float, Any, Route]],
+        final_s: float | None,
+    ) -> None:
+        """Send every worker its robots' share of a step: `poses` of every robot; `clouds`
+        (sequence, robot, arrival, stamp — robot clocks —, scan) and `messages` (sequence,
+        true arrival, payload, its `route`) due; `final_s`: the plan time whose slots to
+        report (None: none)."""
+        self._final_s = final_s
+        per_clouds: list[list[Any]] = [[] for _ in self.workers]
+        for seq, i, arrival, stamp, cloud in clouds:
+            w = self.owner[i]
+            if w >= 0:
+                per_clouds[w].append((seq, self.workers[w].local[i], arrival, stamp, cloud))
+        per_messages: list[list[Any]] = [[] for _ in self.workers]
+        for seq, arrival, msg, (_, theirs) in messages:
+            for w, local in enumerate(theirs):
+                if local:
+                    per_messages[w].append((seq, arrival, msg, local))
+        for w, worker in enumerate(self.workers):
+            request = (
+                _STEP,
+                t,
+                [poses[i] for i in worker.indices],
+                per_clouds[w],
+                per_messages[w],
+                final_s,
+            )
+            self._send(worker, pickle.dumps(request, PROTOCOL))
+
+    def collect(self, outputs: list[StepOutput | None]) -> Failure | None:
+        """Fill in the outputs of the workers' robots (and their remote modes, starts and
+        slots) from their replies; the first failure (by `Failure.key`) if any raised."""
+        failures = []
+        for worker in self.workers:
+            reply = self._receive(worker, REPLY_TIMEOUT_S)
+            if reply[0] == "error":
+                failures.append(reply[1])
+                continue
+            _, outs, modes, starts, slots = reply
+            for k, i in enumerate(worker.indices):
+                outputs[i] = outs[k]
+                remote = self.remote[i]
+                assert remote is not None
+                remote.mode = modes[k]
+                remote.sync.start_s = starts[k]
+                remote._final = None if slots is None else (self._final_s, slots[k])
+        return min(failures, key=lambda f: f.key) if failures else None
+
+    _final_s: float | None = None
+
+    def slot(self, where: tuple[int, int], plan_time_s: float) -> Any:
+        """The slot of one worker's robot at a plan time (a request of its own)."""
+        worker = self.workers[where[0]]
+        self._send(worker, pickle.dumps(("slot", plan_time_s), PROTOCOL))
+        reply = self._receive(worker, REPLY_TIMEOUT_S)
+        return reply[1][where[1]]
+
+    # --- the end ----------------------------------------------------------------------------
+
+    def finish(self) -> list[RobotRuntime]:
+        """The runtimes as they are now — the workers' pickled back — in robot order; the
+        workers end."""
+        runtimes = list(self._runtimes)
+        try:
+            for worker in self.workers:
+                self._send(worker, pickle.dumps((_FINISH,), PROTOCOL))
+            for worker in self.workers:
+                data = self._receive_bytes(worker, REPLY_TIMEOUT_S)
+                for i, rt in zip(worker.indices, load_runtimes(data, self._plans), strict=True):
+                    runtimes[i] = rt
+        finally:
+            self.close()
+        return runtimes
+
+    def close(self) -> None:
+        """Stop every worker (at once: closing its pipe ends it; then it is made to)."""
+        for worker in self.workers:
+            worker.conn.close()
+        deadline = time.monotonic() + 2.0
+        for worker in self.workers:
+            process = worker.process
+            try:
+                process.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+
+    # --- the pipes --------------------------------------------------------------------------
+
+    def _send(self, worker: _Worker, data: bytes) -> None:
+        try:
+            worker.conn.send_bytes(data)
+        except (BrokenPipeError, OSError):
+            raise self._died(worker) from None
+
+    def _receive(self, worker: _Worker, timeout_s: float) -> Any:
+        return pickle.loads(self._receive_bytes(worker, timeout_s))
+
+    def _receive_bytes(self, worker: _Worker, timeout_s: float) -> bytes:
+        from choreolang.sim.engine import SimulationError
+
+        deadline = time.monotonic() + timeout_s
+        conn = worker.conn
+        while not conn.poll(min(1.0, max(0.0, deadline - time.monotonic()))):
+            if not worker.alive:
+                raise self._died(worker)
+            if time.monotonic() >= deadline:
+                raise SimulationError(
+                    f"simulation worker {worker.name} (robots "
+                    f"{self._roles(worker)}) did not answer within {timeout_s:g} s"
+                )
+        try:
+            data: bytes = conn.recv_bytes()
+        except (EOFError, OSError):
+            raise self._died(worker) from None
+        return data
+
+    def _died(self, worker: _Worker) -> Exception:
+        from choreolang.sim.engine import SimulationError
+
+        try:
+            code: int | None = worker.process.wait(1.0)
+        except subprocess.TimeoutExpired:
+            code = None
+        how = "stopped answering" if code is None else f"died (exit code {code})"
+        return SimulationError(
+            f"simulation worker {worker.name} (robots {self._roles(worker)}) {how}"
+        )
+
+    def _roles(self, worker: _Worker) -> str:
+        return ", ".join(self._runtimes[i].role for i in worker.indices)

@@ -1,0 +1,273 @@
+"""`SimConfig.workers`: the robots' runtimes stepped in worker processes give the in-process
+results bit for bit (the golden runs), hand back their real runtimes, and fail cleanly —
+the same exception as in-process, or a SimulationError — leaving no process behind."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from choreo_runtime import Plan, load_plan
+from choreo_runtime.geometry import RuntimeInputError
+from choreo_runtime.robot import RobotRuntime, StepOutput
+
+from choreolang.cli import main
+from choreolang.pipeline import check_bytes
+from choreolang.sim import LidarConfig, SimConfig, Simulation, SimulationError, workers
+from choreolang.world import open_floor
+from tests.processes import is_running
+from tests.test_sim_golden import GOLDEN_RUNS, summary, trace_digest
+
+SCENARIO = b"robots R1 R2 R3 R4\nsquare R1,R2;R3,R4 2 1.6\nmove 4 0\nmove 3 30\n"
+
+
+@pytest.fixture(scope="module")
+def plan() -> Plan:
+    compiled = check_bytes("s.choreo", SCENARIO).compiled
+    assert compiled is not None and compiled.plan is not None
+    return load_plan(compiled.plan)
+
+
+@pytest.fixture(scope="module")
+def pinned() -> dict[str, Any]:
+    data: dict[str, Any] = json.loads(GOLDEN_RUNS.read_text())
+    return data
+
+
+@pytest.mark.parametrize(
+    ("name", "n"),
+    [
+        ("six-split-merge-open-floor", 2),
+        ("six-split-merge-open-floor", 3),  # two workers
+        ("7.1-spectator-crossing", 2),
+        ("7.2-lossy-network-lag-noise", 2),  # loss, jitter, duplication, clock offsets
+        ("7.1-lidar-dropout", 2),  # silent LIDARs, a robot in its error state
+        ("6.3-in-the-wide-hall", 2),
+    ],
+)
+def test_workers_reproduce_the_golden_runs(name: str, n: int, pinned: dict[str, Any]) -> None:
+    actual = json.loads(json.dumps(summary(name, workers=n)))
+    assert actual["metrics"] == pinned[name]["metrics"]
+    assert actual == pinned[name]
+
+
+def _run(plan: Plan, n: int, **config: Any) -> Simulation:
+    sim = Simulation(plan, open_floor(), seed=3, config=SimConfig(workers=n, **config))
+    sim.run()
+    return sim
+
+
+def test_a_scan_due_at_once_is_cast_before_the_workers_step(plan: Plan) -> None:
+    # latency 0: the clouds arrive in the step they are cast in (no overlap with the casting)
+    lidar = LidarConfig(latency_s=0.0)
+    alone, shared = _run(plan, 1, lidar=lidar), _run(plan, 2, lidar=lidar)
+    assert trace_digest(shared.trace.arrays()) == trace_digest(alone.trace.arrays())
+    assert shared.trace.events == alone.trace.events
+
+
+def test_the_real_runtimes_are_back_after_the_run(plan: Plan) -> None:
+    alone, shared = _run(plan, 1), _run(plan, 3)
+    assert shared.worker_pids and not any(is_running(pid) for pid in shared.worker_pids)
+    assert all(type(rt) is RobotRuntime for rt in shared.runtimes)
+    assert all(isinstance(out, StepOutput) for out in shared.last_outputs)
+    for a, b in zip(alone.runtimes, shared.runtimes, strict=True):
+        assert (b.role, b.mode, b.reason, b.sync.start_s) == (
+            a.role,
+            a.mode,
+            a.reason,
+            a.sync.start_s,
+        )
+        assert b.slot_world(3.0) == a.slot_world(3.0)
+        assert b.history.latest == a.history.latest
+        # still a runtime that steps, and steps as the in-process one does
+        assert b.step(100.0).command == a.step(100.0).command
+    assert shared.trace.mode_reasons == alone.trace.mode_reasons
+
+
+def test_one_process_runs_no_worker(plan: Plan) -> None:
+    sim = _run(plan, 1)
+    assert sim.worker_pids == [] and sim.workers_wall_time_s == 0.0
+
+
+class Failing(RobotRuntime):
+    """A runtime that goes wrong at robot time 2 s: raises, dies or hangs (`how`)."""
+
+    how = "raise"
+
+    def step(self, t: float) -> StepOutput:
+        if t >= 2.0:
+            if self.how == "raise":
+                raise RuntimeInputError(f"{self.role} cannot go on at {t:.1f} s")
+            if self.how == "die":
+                os._exit(3)
+            time.sleep(3600.0)
+        return super().step(t)
+
+
+class Dying(Failing):
+    how = "die"
+
+
+class Hanging(Failing):
+    how = "hang"
+
+
+def _failing(plan: Plan, n: int, kind: type[Failing], robot: int = 3) -> Simulation:
+    sim = Simulation(plan, open_floor(), seed=3, config=SimConfig(workers=n))
+    sim.runtimes[robot].__class__ = kind  # the last robot: in a worker
+    return sim
+
+
+def test_a_runtime_that_raises_in_a_worker_raises_as_in_process(plan: Plan) -> None:
+    with pytest.raises(RuntimeInputError) as alone:
+        _failing(plan, 1, Failing).run()
+    sim = _failing(plan, 2, Failing)
+    with pytest.raises(RuntimeInputError) as shared:
+        sim.run()
+    assert str(shared.value) == str(alone.value) == "R4 cannot go on at 2.0 s"
+    assert sim.worker_pids and not any(is_running(pid) for pid in sim.worker_pids)
+    assert all(type(rt) is not workers.RemoteRuntime for rt in sim.runtimes)
+
+
+def test_the_first_failure_in_in_process_order_is_the_one_raised(plan: Plan) -> None:
+    # R1 (stepped here) and R4 (in the worker) fail in the same step: R1 is stepped first
+    sim = _failing(plan, 2, Failing)
+    sim.runtimes[0].__class__ = Failing
+    assert sim.roles[0] == "R1"
+    with pytest.raises(RuntimeInputError, match="R1 cannot go on"):
+        sim.run()
+
+
+def test_a_worker_that_dies_is_a_simulation_error(plan: Plan) -> None:
+    sim = _failing(plan, 2, Dying)
+    with pytest.raises(SimulationError, match=r"worker 1 \(robots .*R4\) died \(exit code 3\)"):
+        sim.run()
+    assert sim.worker_pids and not any(is_running(pid) for pid in sim.worker_pids)
+
+
+def test_a_worker_that_hangs_is_given_up_on_and_ended(
+    plan: Plan, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(workers, "REPLY_TIMEOUT_S", 1.0)
+    sim = _failing(plan, 2, Hanging)
+    with pytest.raises(SimulationError, match="did not answer within 1 s"):
+        sim.run()
+    assert sim.worker_pids and not any(is_running(pid) for pid in sim.worker_pids)
+
+
+def test_an_interrupted_run_ends_its_workers(plan: Plan) -> None:
+    sim = Simulation(plan, open_floor(), seed=3, config=SimConfig(workers=2))
+
+    def interrupt(s: Simulation) -> None:
+        if s.step_index == 20:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        sim.run(on_step=interrupt)
+    assert sim.worker_pids and not any(is_running(pid) for pid in sim.worker_pids)
+    assert all(type(rt) is RobotRuntime for rt in sim.runtimes)
+
+
+WATCHED = """
+import sys
+from choreo_runtime import load_plan
+from choreolang.sim import SimConfig, Simulation
+from choreolang.world import open_floor
+
+sim = Simulation(load_plan(sys.argv[1]), open_floor(), seed=3, config=SimConfig(workers=2))
+
+def report(s):
+    if s.step_index == 5:
+        print(*s.worker_pids, flush=True)
+        sys.stdin.readline()  # killed here
+
+sim.run(on_step=report)
+"""
+
+
+def test_workers_end_when_the_main_process_is_killed(plan: Plan, tmp_path: Path) -> None:
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_bytes(plan.to_bytes())
+    parent = subprocess.Popen(
+        [sys.executable, "-c", WATCHED, str(plan_file)],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
+    )
+    assert parent.stdout is not None
+    pids = [int(p) for p in parent.stdout.readline().split()]
+    assert pids and all(is_running(pid) for pid in pids)
+    parent.kill()
+    parent.wait()
+    # A worker waiting for its next request reads the end of its socket and returns.
+    for _ in range(500):
+        if not any(is_running(pid) for pid in pids):
+            break
+        time.sleep(0.02)
+    assert not any(is_running(pid) for pid in pids)
+
+
+def test_the_main_process_keeps_fewer_robots_than_a_worker() -> None:
+    assert workers.worker_groups(4, 1) == []
+    assert workers.worker_groups(1, 2) == []
+    assert workers.worker_groups(4, 2) == [[1, 2, 3]]
+    groups = workers.worker_groups(50, 2)
+    assert len(groups) == 1 and 25 < len(groups[0]) < 50
+    assert groups[0] == list(range(50 - len(groups[0]), 50))
+    three = workers.worker_groups(50, 3)
+    assert sorted(i for g in three for i in g) == list(range(50 - sum(map(len, three)), 50))
+    assert abs(len(three[0]) - len(three[1])) <= 1
+    # never more processes than robots; two robots are worth less than the simulator's work
+    assert workers.worker_groups(2, 8) == [[0, 1]]
+
+
+def test_auto_uses_workers_for_long_runs_only(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(workers, "cores", lambda: 2)
+    assert workers.auto_workers(4, 800) == 1  # Listing 6.3: a second of work
+    assert workers.auto_workers(50, 1000) == 2
+    assert workers.auto_workers(1, 10**6) == 1
+    monkeypatch.setattr(workers, "cores", lambda: 1)
+    assert workers.auto_workers(50, 1000) == 1
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2", "many"])
+def test_bad_worker_counts_are_refused(bad: Any) -> None:
+    with pytest.raises(SimulationError, match="workers must be a whole number ≥ 1 or 'auto'"):
+        SimConfig(workers=bad)
+
+
+@pytest.mark.parametrize("bad", ["0", "-2", "two", "1.5", ""])
+def test_choreo_simulate_refuses_bad_workers(
+    bad: str, plan: Plan, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_bytes(plan.to_bytes())
+    code = main(["simulate", str(plan_file), "--out", str(tmp_path), "--workers", bad])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert f"--workers must be a whole number ≥ 1 or 'auto', got {bad!r}" in err
+    assert "Traceback" not in err
+
+
+def test_choreo_simulate_with_workers_writes_the_same_metrics(plan: Plan, tmp_path: Path) -> None:
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_bytes(plan.to_bytes())
+    got = []
+    for n in ("1", "2", "auto"):
+        out = tmp_path / n
+        args = ["simulate", str(plan_file), "--out", str(out), "--animation", "none"]
+        assert main([*args, "--workers", n, "--seed", "3"]) == 0
+        metrics = json.loads((out / "metrics.json").read_text())
+        for key in ("wall_time_s", "speedup"):
+            metrics.pop(key)
+        got.append(metrics)
+    assert got[0] == got[1] == got[2]
+    assert np.isfinite(got[0]["formation"]["max_pair_error_m"])
