@@ -20,7 +20,14 @@ from choreo_runtime.robot import RobotRuntime, StepOutput
 
 from choreolang.cli import main
 from choreolang.pipeline import check_bytes
-from choreolang.sim import LidarConfig, SimConfig, Simulation, SimulationError, workers
+from choreolang.sim import (
+    LidarConfig,
+    NetworkConfig,
+    SimConfig,
+    Simulation,
+    SimulationError,
+    workers,
+)
 from choreolang.world import open_floor
 from tests.processes import is_running
 from tests.test_sim_golden import GOLDEN_RUNS, summary, trace_digest
@@ -70,6 +77,20 @@ def test_a_scan_due_at_once_is_cast_before_the_workers_step(plan: Plan) -> None:
     alone, shared = _run(plan, 1, lidar=lidar), _run(plan, 2, lidar=lidar)
     assert trace_digest(shared.trace.arrays()) == trace_digest(alone.trace.arrays())
     assert shared.trace.events == alone.trace.events
+
+
+def test_clock_offsets_and_a_lossy_network_give_the_same_run(plan: Plan) -> None:
+    # Every robot's clock off by its own amount (the golden worlds' are all right), messages
+    # lost, jittered and duplicated: the workers' robots get the same times as in-process.
+    config: dict[str, Any] = {
+        "clock_offsets_s": {"R1": 0.013, "R2": -0.021, "R3": 0.034, "R4": -0.008},
+        "network": NetworkConfig(delay_s=0.01, jitter_s=0.15, loss=0.2, duplication=0.1),
+    }
+    alone, shared = _run(plan, 1, **config), _run(plan, 2, **config)
+    assert trace_digest(shared.trace.arrays()) == trace_digest(alone.trace.arrays())
+    assert shared.trace.start_s == alone.trace.start_s
+    assert shared.trace.events == alone.trace.events
+    assert shared.step_index == alone.step_index
 
 
 def test_the_real_runtimes_are_back_after_the_run(plan: Plan) -> None:
