@@ -1,7 +1,7 @@
 """Simulator benchmark: speed against real time, LIDAR throughput, and IR-SIM side by side.
 
     .venv/bin/python benchmarks/bench_sim.py [--irsim-python PATH] [--repeats N] [--until S]
-        [--speed-only]
+        [--speed-only] [--fleet-repeats N]
 
 Prints, on the machine printed first:
 
@@ -11,11 +11,14 @@ Prints, on the machine printed first:
    and noise, and their ratio (targets: tracking ≤ 0.03 m ideal, ≤ 0.06 m with lag).
 1. Listing 6.3 with its row gap widened to 2.0 m (4 robots, 256-ray LIDARs at 10 Hz, control at
    10 Hz) in examples/worlds/sim-thesis-6.3-wide.toml: simulated seconds per wall second of the
-   stepping loop alone (best of N; target ≥ 200×), and where a step's time goes — in the
+   stepping loop alone (best of N; target ≥ 200×) with the robots' runtimes in this process
+   (`SimConfig.workers` = 1) and shared with one worker process (= 2), run side by side, with
+   the ratio of their wall times (median and spread over the N pairs) and the worker's
+   start-up; and where a step's time goes (workers = 1) — in the
    robots' own runtime (`choreo_runtime`, what every robot runs) and in the simulator (the
    instrumentation's own cost, measured on an empty function, on a row of its own).
 2. 50 robots with LIDARs (a 5 × 10 `grid`, rows 2.6 m apart, 1.6 m spacing, driving a gentle
-   S) in a 60 × 40 m hall (target ≥ 5×).
+   S) in a 60 × 40 m hall (target ≥ 5×), with workers = 1 and 2 side by side as in 1.
 3. Ray casting: rays per second, and scans per second (cast + the layered scans the
    runtimes get, `Scan.layered`; and, for comparison, cast + the full 10 cm layered clouds
    a real 3D LIDAR would give, `Scan.clouds`), for 4 and for 50 robots.
@@ -50,7 +53,7 @@ from _machine import machine  # noqa: E402
 from choreo_runtime import load_plan  # noqa: E402
 from choreo_runtime.robot import RobotRuntime  # noqa: E402
 
-from choreolang.sim import Simulation  # noqa: E402
+from choreolang.sim import SimConfig, Simulation  # noqa: E402
 from choreolang.sim.lidar import (  # noqa: E402
     LidarConfig,
     Segments,
@@ -116,7 +119,7 @@ def fleet_50():
 
 
 def bench_formation() -> None:
-    from choreolang.sim import ActuatorConfig, SimConfig, simulate
+    from choreolang.sim import ActuatorConfig, simulate
 
     print("0. Formation keeping, formation.max_pair_error_m (thesis room, 10 Hz control):")
     room = load_world("thesis-room")
@@ -141,14 +144,43 @@ def bench_formation() -> None:
             )
 
 
-def timed_run(plan, world, repeats: int, until_s: float | None = None):
-    """(best speedup, the last simulation) over `repeats` runs (to `until_s` if given)."""
-    best, sim = 0.0, None
+def with_and_without_workers(plan, world, repeats: int, until_s: float | None = None):
+    """Runs with workers = 1 and = 2 side by side (alternating, `repeats` pairs), printed: the
+    best speed of each, the time to start the worker and get the runtimes back, and the ratio
+    of the stepping loops' wall times per pair (median, min–max: the machine's noise). The
+    best workers = 1 speed and its last simulation."""
+    speeds: dict[int, list[float]] = {1: [], 2: []}
+    setup, ratios, sim1 = [], [], None
     for _ in range(repeats):
-        sim = Simulation(plan, world, seed=1)
-        sim.run(until_s=until_s)
-        best = max(best, sim.t_s / sim.wall_time_s)
-    return best, sim
+        walls = {}
+        for workers in (1, 2):
+            sim = Simulation(plan, world, seed=1, config=SimConfig(workers=workers))
+            sim.run(until_s=until_s)
+            speeds[workers].append(sim.t_s / sim.wall_time_s)
+            walls[workers] = sim.wall_time_s
+            if workers == 1:
+                sim1 = sim
+            else:
+                setup.append(sim.workers_wall_time_s)
+        ratios.append(walls[2] / walls[1])
+    for workers in (1, 2):
+        note = "the robots in this process" if workers == 1 else "main + 1 worker process"
+        row(
+            f"simulated / wall time of the stepping loop, workers={workers}",
+            f"{max(speeds[workers]):.1f}×",
+            f"(best of {repeats}) {note}",
+        )
+    row(
+        "  workers=2: starting the worker, runtimes back",
+        f"{np.median(setup):.2f} s",
+        f"(median of {repeats}; not in the loop's time)",
+    )
+    row(
+        "  wall time workers=2 / workers=1 (loop)",
+        f"{np.median(ratios):.2f}",
+        f"(median; {min(ratios):.2f}–{max(ratios):.2f} over {repeats} side-by-side pairs)",
+    )
+    return max(speeds[1]), sim1
 
 
 def breakdown(plan, world, until_s: float | None = None) -> dict[str, float]:
@@ -221,12 +253,12 @@ def bench_speed(repeats: int, until_s: float | None = None) -> tuple:
     print(
         f"1. Listing 6.3, row gap 2.0 m ({how}), {len(plan.roles)} robots, 256 rays, 10 Hz{part}:"
     )
-    best, sim = timed_run(plan, world, repeats, until_s)
+    best, sim = with_and_without_workers(plan, world, repeats, until_s)
     m_contacts = len(sim.contact_list)
     row(
-        "simulated / wall time of the stepping loop",
+        "simulated / wall time, workers=1",
         f"{best:.0f}×",
-        f"(best of {repeats}; target ≥ 200×) {sim.t_s:.1f} s simulated, {m_contacts} contacts",
+        f"(target ≥ 200×) {sim.t_s:.1f} s simulated, {m_contacts} contacts",
     )
     parts = breakdown(plan, world, until_s)
     whole = parts.pop("whole step")
@@ -251,13 +283,13 @@ def bench_speed(repeats: int, until_s: float | None = None) -> tuple:
     return plan, world, sim, best
 
 
-def bench_fleet() -> None:
+def bench_fleet(repeats: int) -> None:
     plan, how = fleet_50()
     world = parse_world(FLEET_HALL)
     print(f"2. {len(plan.roles)} robots with LIDARs ({how}), 256 rays each, 10 Hz:")
-    best, sim = timed_run(plan, world, 1)
+    best, sim = with_and_without_workers(plan, world, repeats)
     row(
-        "simulated / wall time of the stepping loop",
+        "simulated / wall time, workers=1",
         f"{best:.1f}×",
         f"(target ≥ 5×) {sim.t_s:.1f} s simulated",
     )
@@ -423,6 +455,13 @@ def main() -> None:
         help="run 1 (and the IR-SIM replay) only to simulated time S (the robots driving)",
     )
     parser.add_argument("--speed-only", action="store_true", help="run 1 alone")
+    parser.add_argument(
+        "--fleet-repeats",
+        type=int,
+        default=2,
+        metavar="N",
+        help="side-by-side pairs (workers = 1 and 2) of run 2 (default 2)",
+    )
     args = parser.parse_args()
     print(f"machine: {machine()}")
     if args.speed_only:
@@ -430,7 +469,7 @@ def main() -> None:
         return
     bench_formation()
     plan, world, sim, ours = bench_speed(args.repeats, args.until)
-    bench_fleet()
+    bench_fleet(args.fleet_repeats)
     bench_rays()
     bench_irsim(args.irsim_python, plan, world, sim, ours)
 

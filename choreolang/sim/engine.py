@@ -18,6 +18,15 @@ world's `start` (every runtime gets it as `plan_origin`, the room being the shar
 and every robot starts on its start slot. Bodies do not push each other: a contact is recorded
 (once, when it begins) and the run goes on.
 
+With `SimConfig.workers` > 1, steps 1, 3 and 4 of the robots' runtimes run partly in
+worker processes (`choreolang.sim.workers`): within a step the robots are independent (a
+message sent in step k arrives in step k + 1 at the earliest), so each worker gets its robots'
+share of the step in one message, steps them while this process steps its own robots (and
+casts the rays whose clouds arrive later), and replies once; everything that couples the
+robots — the network's random draws and deliveries, the ray casting, the kinematics and its
+noise, the contacts — stays here, in the order above. The results are those of one process,
+bit for bit.
+
 Nothing here implements control or safety: that is all in `choreo_runtime`, the code the
 robots run.
 """
