@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 import subprocess
 import sys
 import time
@@ -16,6 +17,7 @@ import numpy as np
 import pytest
 from choreo_runtime import Plan, load_plan
 from choreo_runtime.geometry import RuntimeInputError
+from choreo_runtime.layered import LayeredScan
 from choreo_runtime.robot import RobotRuntime, StepOutput
 
 from choreolang.cli import main
@@ -292,3 +294,25 @@ def test_choreo_simulate_with_workers_writes_the_same_metrics(plan: Plan, tmp_pa
         got.append(metrics)
     assert got[0] == got[1] == got[2]
     assert np.isfinite(got[0]["formation"]["max_pair_error_m"])
+
+
+def test_the_scans_of_one_cast_travel_as_one_array() -> None:
+    rng = np.random.default_rng(1)
+    points = rng.normal(size=(3, 8, 2, 2)).astype(np.float32)
+    z, classes = np.array([0.1, 0.2, 0.3], np.float32), np.array([0, 1, 1])
+    scans = LayeredScan.fleet(points, z, classes)
+    clouds = [(7 + r, r, 1.0 + r, 0.5, scan) for r, scan in enumerate(scans)]
+    packed = workers.pack_clouds(clouds)
+    assert not isinstance(packed, list)  # one array
+    back = workers.unpack_clouds(pickle.loads(pickle.dumps(packed)))
+    for (*head, scan), (*head_back, scan_back) in zip(clouds, back, strict=True):
+        assert head == head_back
+        assert scan_back.points_xy.tobytes() == scan.points_xy.tobytes()
+        assert scan_back.layer_z.tobytes() == scan.layer_z.tobytes()
+        assert list(scan_back.layer_class) == list(scan.layer_class)
+        assert scan_back.crop(1.0, 0.0, 1.0)[0].tobytes() == scan.crop(1.0, 0.0, 1.0)[0].tobytes()
+    # scans of different casts (or clouds of another kind) travel one by one
+    other = LayeredScan(points[0], z, classes)
+    mixed = [clouds[0], (9, 1, 2.0, 0.5, other)]
+    assert workers.pack_clouds(mixed) is mixed
+    assert workers.unpack_clouds(mixed) is mixed

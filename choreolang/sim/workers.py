@@ -47,6 +47,8 @@ import traceback
 from collections.abc import Iterable, Sequence
 from typing import Any
 
+import numpy as np
+from choreo_runtime.layered import LayeredScan
 from choreo_runtime.plan import Plan, load_plan
 from choreo_runtime.robot import RobotRuntime, StepOutput
 from choreo_runtime.sync import SyncMessage
@@ -218,7 +220,7 @@ def _step(
         for k, (rt, (x, y, th)) in enumerate(zip(runtimes, poses, strict=True)):
             key = (POSE, indices[k])
             rt.on_pose(t + offsets[k], x, y, th)
-        for seq, k, arrival, stamp, cloud in clouds:
+        for seq, k, arrival, stamp, cloud in unpack_clouds(clouds):
             key = (CLOUD, seq)
             runtimes[k].on_cloud(arrival, stamp, cloud)
         for seq, arrival, msg, local in messages:
@@ -239,6 +241,36 @@ def _step(
     except Exception as error:  # raised again in the main process
         return ("error", Failure(key, _portable(error)))
     return ("ok", outputs, modes, starts, slots)
+
+
+def pack_clouds(clouds: list[tuple[int, int, float, float, Any]]) -> Any:
+    """`clouds` (sequence, robot, arrival, stamp, scan) as they travel to a worker: when all
+    are `LayeredScan`s of the same layers (the scans of one cast), their points in one array
+    — one numpy array pickles many times faster than one per scan. See `unpack_clouds`."""
+    if not clouds:
+        return clouds
+    first = clouds[0][4]
+    if not all(
+        type(c[4]) is LayeredScan
+        and c[4].layer_z is first.layer_z
+        and c[4].layer_class is first.layer_class
+        and c[4].points_xy.shape == first.points_xy.shape
+        for c in clouds
+    ):
+        return clouds
+    points = np.empty((len(clouds), *first.points_xy.shape), first.points_xy.dtype)
+    for r, c in enumerate(clouds):
+        points[r] = c[4].points_xy
+    return ([c[:4] for c in clouds], points, first.layer_z, first.layer_class)
+
+
+def unpack_clouds(packed: Any) -> list[tuple[int, int, float, float, Any]]:
+    """The clouds of `pack_clouds`, each scan a `LayeredScan` equal to the one packed."""
+    if isinstance(packed, list):
+        return packed
+    heads, points, layer_z, layer_class = packed
+    scans = LayeredScan.fleet(points, layer_z, layer_class)
+    return [(*head, scan) for head, scan in zip(heads, scans, strict=True)]
 
 
 def _portable(error: BaseException) -> BaseException:
@@ -423,7 +455,7 @@ class WorkerPool:
                 _STEP,
                 t,
                 [poses[i] for i in worker.indices],
-                per_clouds[w],
+                pack_clouds(per_clouds[w]),
                 per_messages[w],
                 final_s,
             )
