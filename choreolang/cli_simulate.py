@@ -269,9 +269,17 @@ def _summary(result: Any, out: Path, animation: str) -> None:
     )
     robots_held = [h["robot"] for h in m["holds"]]
     holds = max((robots_held.count(r) for r in set(robots_held)), default=0)
+    sim = result.simulation
+    workers = len(sim.worker_pids)
+    started = (
+        f" (+ {sim.workers_wall_time_s:.2f} s to start and end {workers} worker process"
+        f"{'es' if workers > 1 else ''})"
+        if workers
+        else ""
+    )
     lines = [
-        f"simulated {m['sim_time_s']:.1f} s{_ended(result)} in {m['wall_time_s']:.2f} s "
-        f"({m['speedup']}× real time), {len(result.simulation.roles)} robots, "
+        f"simulated {m['sim_time_s']:.1f} s{_ended(result)} in {m['wall_time_s']:.2f} s"
+        f"{started} ({m['speedup']}× real time), {len(sim.roles)} robots, "
         f"{m['run']['controller']} controller",
         f"formation: max pair error {f['max_pair_error_m']} m, max slot error "
         f"{f['max_slot_error_m']} m, rms {f['rms_slot_error_m']} m",

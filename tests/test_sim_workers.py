@@ -280,7 +280,9 @@ def test_choreo_simulate_refuses_bad_workers(
     assert "Traceback" not in err
 
 
-def test_choreo_simulate_with_workers_writes_the_same_metrics(plan: Plan, tmp_path: Path) -> None:
+def test_choreo_simulate_with_workers_writes_the_same_metrics(
+    plan: Plan, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     plan_file = tmp_path / "plan.json"
     plan_file.write_bytes(plan.to_bytes())
     got = []
@@ -288,6 +290,9 @@ def test_choreo_simulate_with_workers_writes_the_same_metrics(plan: Plan, tmp_pa
         out = tmp_path / n
         args = ["simulate", str(plan_file), "--out", str(out), "--animation", "none"]
         assert main([*args, "--workers", n, "--seed", "3"]) == 0
+        said = capsys.readouterr().out.splitlines()[0]
+        # auto: a 4-robot run of 20 s is too short to pay for a worker
+        assert ("to start and end 1 worker process" in said) == (n == "2")
         metrics = json.loads((out / "metrics.json").read_text())
         for key in ("wall_time_s", "speedup"):
             metrics.pop(key)
