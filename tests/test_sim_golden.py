@@ -75,8 +75,9 @@ def grid_16_plan() -> Plan:
     return plan_of(text)
 
 
-def summary(name: str, workers: int = 1) -> dict[str, Any]:
-    """What is pinned of run `name`, simulated with `workers` processes (`SimConfig`)."""
+def summary(name: str, workers: int = 1, handed: list[int | None] | None = None) -> dict[str, Any]:
+    """What is pinned of run `name`, simulated with `workers` processes (`SimConfig`; the
+    step the workers began at is appended to `handed`)."""
     plan_name, world_name, controller, seed, config = RUNS[name]
     if workers != 1:
         config = dataclasses.replace(config or SimConfig(), workers=workers)
@@ -90,6 +91,8 @@ def summary(name: str, workers: int = 1) -> dict[str, Any]:
     for key in ("wall_time_s", "speedup"):
         metrics.pop(key)
     sim = result.simulation
+    if handed is not None:
+        handed.append(sim.workers_from_step)
     return {
         "steps": sim.step_index,
         "done": sim.done_reason,

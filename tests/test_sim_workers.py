@@ -37,6 +37,13 @@ from tests.test_sim_golden import GOLDEN_RUNS, summary, trace_digest
 SCENARIO = b"robots R1 R2 R3 R4\nsquare R1,R2;R3,R4 2 1.6\nmove 4 0\nmove 3 30\n"
 
 
+@pytest.fixture(autouse=True)
+def hand_over_at_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The workers get their runtimes before the first step (not whenever they have booted):
+    what a test sees of them does not hang on the machine's speed."""
+    monkeypatch.setattr(workers, "HAND_OVER_AT_STEP", 0)
+
+
 @pytest.fixture(scope="module")
 def plan() -> Plan:
     compiled = check_bytes("s.choreo", SCENARIO).compiled
@@ -62,9 +69,25 @@ def pinned() -> dict[str, Any]:
     ],
 )
 def test_workers_reproduce_the_golden_runs(name: str, n: int, pinned: dict[str, Any]) -> None:
-    actual = json.loads(json.dumps(summary(name, workers=n)))
+    handed: list[int | None] = []
+    actual = json.loads(json.dumps(summary(name, workers=n, handed=handed)))
+    assert handed == [0]
     assert actual["metrics"] == pinned[name]["metrics"]
     assert actual == pinned[name]
+
+
+@pytest.mark.parametrize("at_step", [37, None])  # None: whenever the worker has booted
+def test_runtimes_handed_over_during_the_run_go_on_as_they_would_have(
+    at_step: int | None, pinned: dict[str, Any], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(workers, "HAND_OVER_AT_STEP", at_step)
+    name = "six-split-merge-open-floor"
+    handed: list[int | None] = []
+    assert json.loads(json.dumps(summary(name, workers=2, handed=handed))) == pinned[name]
+    if at_step is None:  # some steps here, then the worker's (or, on a slow machine, all here)
+        assert handed[0] is None or handed[0] > 0
+    else:
+        assert handed == [at_step]
 
 
 def _run(plan: Plan, n: int, **config: Any) -> Simulation:

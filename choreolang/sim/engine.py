@@ -49,6 +49,7 @@ from choreo_runtime.safety import RuntimeEvent
 from choreo_runtime.sync import SyncMessage
 from numpy.typing import NDArray
 
+from choreolang.sim import workers
 from choreolang.sim.contacts import Contact, ContactMonitor
 from choreolang.sim.kinematics import ActuatorConfig, Kinematics
 from choreolang.sim.lidar import (
@@ -320,6 +321,8 @@ class Simulation:
         self.workers_wall_time_s = 0.0
         self.worker_pids: list[int] = []
         """The process ids of the latest run's workers (ended when `run` returns)."""
+        self.workers_from_step: int | None = None
+        """The step from which the workers stepped their robots (None: they never did)."""
         self._clouds: list[tuple[float, int, float, LayeredScan]] = []
         self._next_scan_s = 0.0
         self.last_outputs: list[StepOutput] = []
@@ -634,8 +637,12 @@ class Simulation:
         `until_s`: stop earlier, at that simulated time (a benchmark of the first part of a
         run).
 
+        With workers (`SimConfig.workers`), this process steps every robot until they have
+        started, then hands them their runtimes (see `choreolang.sim.workers`).
+
         `wall_time_s` is the time of this loop alone; `workers_wall_time_s` that of starting
-        the worker processes and of getting their runtimes back at the end (0 without).
+        the worker processes, of handing them their runtimes and of getting them back at the
+        end (0 without).
         """
         clock = time.perf_counter
         local = self.runtimes
@@ -644,8 +651,20 @@ class Simulation:
         self.workers_wall_time_s = 0.0 if pool is None else clock() - began
         began = clock()
         excluded = 0.0
+        waiting = pool  # the workers still to get their runtimes
+        at_step = workers.HAND_OVER_AT_STEP
         try:
             while not self._finished() and (until_s is None or self.t_s < until_s):
+                if waiting is not None and (
+                    waiting.boot() if at_step is None else self.step_index >= at_step
+                ):
+                    pause = clock()
+                    waiting.boot(wait=True)
+                    self._hand_over(waiting)
+                    waiting = None
+                    handed = clock() - pause
+                    excluded += handed
+                    self.workers_wall_time_s += handed
                 self.step()
                 if on_step is not None or (progress is not None and self.step_index % 50 == 0):
                     pause = clock()
@@ -657,7 +676,7 @@ class Simulation:
             self.wall_time_s = clock() - began - excluded
             if pool is not None:
                 began = clock()
-                self.runtimes = pool.finish()
+                self.runtimes = pool.finish() or self.runtimes
                 self.workers_wall_time_s += clock() - began
         except BaseException:
             if pool is not None:
@@ -671,20 +690,25 @@ class Simulation:
         return self.trace
 
     def _start_workers(self) -> WorkerPool | None:
-        """The worker processes of `SimConfig.workers` (None: one process does all), with
-        `runtimes` holding a `RemoteRuntime` for each robot a worker steps."""
+        """The worker processes of `SimConfig.workers`, starting (None: one process does
+        all)."""
         cfg = self.config
-        workers = cfg.workers
-        if workers == "auto":
-            workers = auto_workers(
-                len(self.roles), self.expected_duration_s() / cfg.control_period_s
-            )
-        groups = worker_groups(len(self.roles), workers)
+        n = cfg.workers
+        if n == "auto":
+            n = auto_workers(len(self.roles), self.expected_duration_s() / cfg.control_period_s)
+        groups = worker_groups(len(self.roles), n)
         if not groups:
             return None
-        self._pool = pool = WorkerPool(
-            self.plan, self._shared_plan, self.runtimes, self._offsets, groups
-        )
+        pool = WorkerPool(self.plan, self._shared_plan, self.roles, groups)
+        self.worker_pids = pool.pids
+        return pool
+
+    def _hand_over(self, pool: WorkerPool) -> None:
+        """Hand the workers their robots' runtimes: from this step on they step them, and
+        `runtimes` holds a `RemoteRuntime` for each."""
+        pool.hand_over(self.runtimes, self._offsets)
+        self._pool = pool
+        self.workers_from_step = self.step_index
         self._teammate_routes = {
             id(mates): pool.route(self._role_index[r] for r in mates)
             for mates in self._teammates_of
@@ -695,8 +719,6 @@ class Simulation:
             rt if remote is None else typing.cast(RobotRuntime, remote)
             for rt, remote in zip(self.runtimes, pool.remote, strict=True)
         ]
-        self.worker_pids = pool.pids
-        return pool
 
     @property
     def contact_list(self) -> list[Contact]:

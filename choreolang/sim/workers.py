@@ -42,6 +42,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Iterable, Sequence
@@ -55,6 +56,10 @@ from choreo_runtime.sync import SyncMessage
 
 from choreolang.sim.shared_plan import SharedPlan
 
+HAND_OVER_AT_STEP: int | None = None
+"""None: the workers get their runtimes as soon as they have started, this process stepping
+every robot until then (a worker takes ~0.3–0.5 s to start); a step index: wait for them and
+hand over at that step (the tests: deterministic)."""
 REPLY_TIMEOUT_S = 300.0
 """Give up on a worker that has not answered one request for this long (a step of a
 thousand robots takes well under a second)."""
@@ -139,36 +144,44 @@ class Failure:
 # --- the plan travels as a reference -------------------------------------------------------
 
 
-class _Pickler(pickle.Pickler):
-    """Pickles runtimes with their plan (and shared plan) as references to the receiver's."""
-
-    def __init__(self, file: io.BytesIO, plans: dict[int, str]) -> None:
-        super().__init__(file, PROTOCOL)
-        self._plans = plans
-
-    def persistent_id(self, obj: Any) -> str | None:
-        return self._plans.get(id(obj))
+_RECEIVING: list[dict[str, Any]] = []
+"""The plans (name → object) that the runtimes being unpickled refer to (`load_runtimes`)."""
+_RECEIVING_LOCK = threading.Lock()
 
 
-class _Unpickler(pickle.Unpickler):
-    def __init__(self, file: io.BytesIO, plans: dict[str, Any]) -> None:
-        super().__init__(file)
-        self._plans = plans
-
-    def persistent_load(self, pid: Any) -> Any:
-        return self._plans[pid]
+def _plan_named(name: str) -> Any:
+    """The receiver's plan object called `name` (what a pickled plan reference unpickles to)."""
+    return _RECEIVING[-1][name]
 
 
 def dump_runtimes(runtimes: Sequence[RobotRuntime], plans: dict[str, Any]) -> bytes:
-    """`runtimes` pickled, with the objects in `plans` (name → object) left as references."""
+    """`runtimes` pickled, with the objects in `plans` (name → object: the plan and the shared
+    plan, which do not pickle) left as references to the receiver's (`load_runtimes`)."""
+    names = {id(obj): name for name, obj in plans.items()}
+
+    def reference(obj: Any) -> tuple[Any, tuple[str]]:
+        name = names.get(id(obj))
+        if name is None:
+            raise pickle.PicklingError(f"a runtime refers to another {type(obj).__name__}")
+        return _plan_named, (name,)
+
     buffer = io.BytesIO()
-    _Pickler(buffer, {id(obj): name for name, obj in plans.items()}).dump(list(runtimes))
+    pickler = pickle.Pickler(buffer, PROTOCOL)
+    # A table by type, looked up by the C pickler: a persistent_id would be a Python call for
+    # every object pickled (a fleet's runtimes: 5 times slower).
+    pickler.dispatch_table = {type(obj): reference for obj in plans.values()}
+    pickler.dump(list(runtimes))
     return buffer.getvalue()
 
 
 def load_runtimes(data: bytes, plans: dict[str, Any]) -> list[RobotRuntime]:
     """The runtimes of `dump_runtimes`, their plan references resolved by `plans`."""
-    runtimes: list[RobotRuntime] = _Unpickler(io.BytesIO(data), plans).load()
+    with _RECEIVING_LOCK:
+        _RECEIVING.append(plans)
+        try:
+            runtimes: list[RobotRuntime] = pickle.loads(data)
+        finally:
+            _RECEIVING.pop()
     return runtimes
 
 
@@ -180,18 +193,26 @@ def serve(fd: int) -> None:
     told to finish (or the socket closes: the main process ended)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     conn = multiprocessing.connection.Connection(fd)
+    if not _send(conn, ("booted",)):
+        return
     try:
-        plan_bytes, runtimes_bytes, offsets, indices = pickle.loads(conn.recv_bytes())
+        plan_bytes = conn.recv_bytes()
+        try:
+            plan = load_plan(plan_bytes)
+        except Exception as error:  # handed back to the main process
+            _send(conn, ("error", _portable(error)))
+            return
+        plans = {"plan": plan, "shared": SharedPlan(plan)}
+        _send(conn, ("plan",))
+        runtimes_bytes, offsets, indices = pickle.loads(conn.recv_bytes())
     except (EOFError, OSError):
         return
     try:
-        plan = load_plan(plan_bytes)
-        plans = {"plan": plan, "shared": SharedPlan(plan)}
         runtimes = load_runtimes(runtimes_bytes, plans)
     except Exception as error:  # handed back to the main process
         _send(conn, ("error", _portable(error)))
         return
-    _send(conn, ("ready", os.getpid()))
+    _send(conn, ("ready",))
     while True:
         try:
             request = pickle.loads(conn.recv_bytes())
@@ -338,6 +359,8 @@ class _Worker:
 
     def __init__(self, name: str, group: Sequence[int]) -> None:
         self.name = name
+        self.stage = 0
+        """0: starting; 1: booted, loading the plan; 2: ready for its runtimes."""
         self.indices = list(group)
         self.local = {i: k for k, i in enumerate(group)}
         mine, theirs = socket.socketpair()
@@ -368,44 +391,68 @@ class WorkerPool:
     docstring). `own` are the robots the main process keeps."""
 
     def __init__(
-        self,
-        plan: Plan,
-        shared: Any,
-        runtimes: Sequence[RobotRuntime],
-        offsets: Sequence[float],
-        groups: Sequence[Sequence[int]],
+        self, plan: Plan, shared: Any, roles: Sequence[str], groups: Sequence[Sequence[int]]
     ) -> None:
-        """Start one worker for each of `groups` (robot indices; the rest stay here)."""
+        """Start one worker for each of `groups` (robot indices; the rest stay here). They
+        boot (`boot`) while this process goes on, then get their runtimes (`hand_over`)."""
         self._plans: dict[str, Any] = {"plan": plan, "shared": shared}
-        self._runtimes = list(runtimes)
+        self._plan_bytes = plan.to_bytes()
+        self._roles = list(roles)
+        self._runtimes: list[RobotRuntime] = []
         self.workers: list[_Worker] = []
-        self.remote: list[RemoteRuntime | None] = [None] * len(runtimes)
-        self.owner = [-1] * len(runtimes)
+        self.remote: list[RemoteRuntime | None] = [None] * len(roles)
+        self.owner = [-1] * len(roles)
         """Robot index → worker index (−1: the main process)."""
-        plan_bytes = plan.to_bytes()
         try:
-            for w, group in enumerate(groups):  # all start at once, then get their robots
+            for w, group in enumerate(groups):
                 self.workers.append(_Worker(f"{w + 1}", group))
-            for w, (worker, group) in enumerate(zip(self.workers, groups, strict=True)):
-                setup = (
-                    plan_bytes,
-                    dump_runtimes([runtimes[i] for i in group], self._plans),
-                    [float(offsets[i]) for i in group],
-                    list(group),
-                )
-                self._send(worker, pickle.dumps(setup, PROTOCOL))
-                for k, i in enumerate(group):
+                for i in group:
                     self.owner[i] = w
-                    self.remote[i] = RemoteRuntime(runtimes[i], self, w, k)
-            for worker in self.workers:
-                reply = self._receive(worker, START_TIMEOUT_S)
-                if reply[0] != "ready":
-                    raise reply[1]
         except BaseException:
             self.close()
             raise
         self.own = [i for i, w in enumerate(self.owner) if w < 0]
         """The robots the main process steps."""
+        self.began = time.monotonic()
+
+    def boot(self, wait: bool = False) -> bool:
+        """Move the workers' start along — without waiting unless `wait` — and say whether
+        every one is ready for its runtimes."""
+        for worker in self.workers:
+            while worker.stage < 2:
+                left = START_TIMEOUT_S - (time.monotonic() - self.began)
+                if not wait and not worker.conn.poll(0):
+                    if not worker.alive:
+                        raise self._died(worker)
+                    if left < 0:
+                        raise self._no_answer(worker, START_TIMEOUT_S)
+                    break
+                reply = self._receive(worker, max(left, 0.0))
+                if reply[0] == "error":
+                    raise reply[1]
+                if worker.stage == 0:
+                    self._send(worker, self._plan_bytes)
+                worker.stage += 1
+        return all(worker.stage == 2 for worker in self.workers)
+
+    def hand_over(self, runtimes: Sequence[RobotRuntime], offsets: Sequence[float]) -> None:
+        """Give every (ready) worker its robots' runtimes, as they are now; `remote` holds
+        what this process may still read of them."""
+        self._runtimes = list(runtimes)
+        for worker in self.workers:
+            group = worker.indices
+            setup = (
+                dump_runtimes([runtimes[i] for i in group], self._plans),
+                [float(offsets[i]) for i in group],
+                group,
+            )
+            self._send(worker, pickle.dumps(setup, PROTOCOL))
+        for w, worker in enumerate(self.workers):
+            reply = self._receive(worker, START_TIMEOUT_S)
+            if reply[0] == "error":
+                raise reply[1]
+            for k, i in enumerate(worker.indices):
+                self.remote[i] = RemoteRuntime(runtimes[i], self, w, k)
 
     def route(self, robots: Iterable[int]) -> Route:
         """Who of `robots` gets a message: (those the main process steps, per worker the
@@ -491,9 +538,12 @@ class WorkerPool:
 
     # --- the end ----------------------------------------------------------------------------
 
-    def finish(self) -> list[RobotRuntime]:
-        """The runtimes as they are now — the workers' pickled back — in robot order; the
-        workers end."""
+    def finish(self) -> list[RobotRuntime] | None:
+        """The runtimes as they are now — the workers' pickled back — in robot order (None
+        if they were never handed over); the workers end."""
+        if not self._runtimes:
+            self.close()
+            return None
         runtimes = list(self._runtimes)
         try:
             for worker in self.workers:
@@ -531,23 +581,26 @@ class WorkerPool:
         return pickle.loads(self._receive_bytes(worker, timeout_s))
 
     def _receive_bytes(self, worker: _Worker, timeout_s: float) -> bytes:
-        from choreolang.sim.engine import SimulationError
-
         deadline = time.monotonic() + timeout_s
         conn = worker.conn
         while not conn.poll(min(1.0, max(0.0, deadline - time.monotonic()))):
             if not worker.alive:
                 raise self._died(worker)
             if time.monotonic() >= deadline:
-                raise SimulationError(
-                    f"simulation worker {worker.name} (robots "
-                    f"{self._roles(worker)}) did not answer within {timeout_s:g} s"
-                )
+                raise self._no_answer(worker, timeout_s)
         try:
             data: bytes = conn.recv_bytes()
         except (EOFError, OSError):
             raise self._died(worker) from None
         return data
+
+    def _no_answer(self, worker: _Worker, timeout_s: float) -> Exception:
+        from choreolang.sim.engine import SimulationError
+
+        return SimulationError(
+            f"simulation worker {worker.name} (robots {self._names(worker)}) did not answer "
+            f"within {timeout_s:g} s"
+        )
 
     def _died(self, worker: _Worker) -> Exception:
         from choreolang.sim.engine import SimulationError
@@ -558,8 +611,8 @@ class WorkerPool:
             code = None
         how = "stopped answering" if code is None else f"died (exit code {code})"
         return SimulationError(
-            f"simulation worker {worker.name} (robots {self._roles(worker)}) {how}"
+            f"simulation worker {worker.name} (robots {self._names(worker)}) {how}"
         )
 
-    def _roles(self, worker: _Worker) -> str:
-        return ", ".join(self._runtimes[i].role for i in worker.indices)
+    def _names(self, worker: _Worker) -> str:
+        return ", ".join(self._roles[i] for i in worker.indices)
