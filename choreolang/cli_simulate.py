@@ -48,9 +48,8 @@ def add_parser(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         metavar="N|auto",
         default="auto",
         help="processes stepping the robots' runtimes, with the same results as one: 1 steps "
-        "them all in this process; auto (the default) uses every core when the run is long "
-        "enough to pay for starting workers (about 20,000 robot-steps: 50 robots for 40 s), "
-        "else 1",
+        "them all in this process; auto (the default): for a run of 20,000 robot-steps or "
+        "more (50 robots for 40 s) one more process per idle core, else 1",
     )
     simulate.add_argument(
         "--realtime",

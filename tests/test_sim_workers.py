@@ -275,12 +275,18 @@ def test_the_main_process_keeps_fewer_robots_than_a_worker() -> None:
     assert workers.worker_groups(2, 8) == [[0, 1]]
 
 
-def test_auto_uses_workers_for_long_runs_only(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_auto_uses_idle_cores_for_long_runs_only(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(workers, "cores", lambda: 2)
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.2, 0.2, 0.2))
     assert workers.auto_workers(4, 800) == 1  # Listing 6.3: a second of work
     assert workers.auto_workers(50, 1000) == 2
     assert workers.auto_workers(1, 10**6) == 1
+    monkeypatch.setattr(os, "getloadavg", lambda: (1.0, 1.0, 1.0))  # another program runs
+    assert workers.auto_workers(50, 1000) == 1
+    monkeypatch.setattr(workers, "cores", lambda: 8)
+    assert workers.auto_workers(50, 1000) == 7
     monkeypatch.setattr(workers, "cores", lambda: 1)
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.0, 0.0, 0.0))
     assert workers.auto_workers(50, 1000) == 1
 
 

@@ -16,24 +16,28 @@ process, in the order of the in-process loop. So a step with workers is:
    as the in-process loop does: broadcasts in robot order, kinematics, contacts.
 
 The runtimes are the robots' own `RobotRuntime`s, moved to the workers by pickling (the plan
-goes once, as its bytes, and each worker keeps its own `SharedPlan`: a pure cache). The same
-calls with the same floats in the same order per robot give the same results, bit for bit.
-While the run lasts, `Simulation.runtimes` holds a `RemoteRuntime` (mode, start instant, last
-slot) for each robot in a worker; when it ends, the workers pickle their runtimes back and
+goes as its bytes, and each worker keeps its own `SharedPlan`: a pure cache). The same calls
+with the same floats in the same order per robot give the same results, bit for bit. While a
+worker starts (a fresh interpreter: ~0.3–0.5 s), the main process steps every robot; then it
+hands the worker its robots' runtimes as they are at that step (`HAND_OVER_AT_STEP`). While
+the run lasts, `Simulation.runtimes` holds a `RemoteRuntime` (mode, start instant, last slot)
+for each robot in a worker; when it ends, the workers pickle their runtimes back and
 `Simulation.runtimes` holds the real, final objects again.
 
-Workers start with the `forkserver` method (where there is one; else `spawn`): forking the
-main process itself would copy whatever threads it runs (the CLI's progress bar, a live view)
-in the middle of what they hold. A worker ignores SIGINT (Ctrl-C interrupts the main
-process, which stops the workers) and ends when its pipe closes, so it never outlives the main
-process for long. A worker that raises hands its exception back (raised again in the main
-process, as it would have been in-process); one that dies or stops answering within
-`REPLY_TIMEOUT_S` is a `SimulationError`.
+A worker is `python -c` on one end of a socket pair (`_Worker`), not a fork: forking the main
+process would copy whatever threads it runs (the CLI's progress bar, a live view) in the
+middle of what they hold, and multiprocessing's spawn and forkserver would import the
+caller's main script again in the worker. It runs in a session of its own and ignores SIGINT
+(Ctrl-C interrupts the main process, which ends the workers), and ends when its socket closes,
+so it does not outlive the main process. A worker that raises hands its exception back (raised
+again in the main process: the one the in-process loop would have met first); one that dies
+or does not answer within `REPLY_TIMEOUT_S` is a `SimulationError`. POSIX only (`pass_fds`).
 """
 
 from __future__ import annotations
 
 import io
+import math
 import multiprocessing
 import multiprocessing.connection
 import os
@@ -106,9 +110,10 @@ def worker_groups(robots: int, workers: int) -> list[list[int]]:
 
 
 AUTO_MIN_ROBOT_STEPS = 20_000
-"""`SimConfig.workers = "auto"` starts workers for a run of at least this many robot-steps
-(robots × expected control steps): about 5 s of the robots' runtimes at ~250 µs a robot-step,
-against ~0.3–0.5 s to start a worker (a fresh interpreter importing numpy and the runtime)."""
+"""`SimConfig.workers = "auto"` uses workers for a run of at least this many robot-steps
+(robots × expected control steps): about 5 s of the robots' runtimes at ~250 µs a
+robot-step. A shorter run gains little (Listing 6.3's 4 robots for 80 s are ~1 s of work, of
+which ~0.3–0.5 s go by before a worker has even started)."""
 
 
 def cores() -> int:
@@ -119,13 +124,26 @@ def cores() -> int:
         return os.cpu_count() or 1
 
 
+def idle_cores() -> float:
+    """The processors that nothing else keeps busy: `cores` less the last minute's load
+    average (where there is one)."""
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        load = 0.0
+    return cores() - load
+
+
 def auto_workers(robots: int, steps: float) -> int:
-    """The processes `"auto"` uses for `robots` over about `steps` control steps: one per
-    core (at most one per robot) when the run is long enough to pay for starting them
-    (`AUTO_MIN_ROBOT_STEPS`), else 1."""
+    """The processes `"auto"` uses for `robots` over about `steps` control steps: when the
+    run is long enough (`AUTO_MIN_ROBOT_STEPS`), this one and one more per core that is idle
+    (with half a core to spare: a worker on a busy core waits for it every step, and the run
+    gets slower, not faster), at most one per robot; else 1."""
     if robots * steps < AUTO_MIN_ROBOT_STEPS:
         return 1
-    return max(1, min(cores(), robots))
+    # This process counts in the load once it runs: half a core of it, on average.
+    extra = math.floor(idle_cores() - 0.5)
+    return max(1, min(cores(), robots, 1 + extra))
 
 
 class WorkerError(Exception):
