@@ -64,14 +64,10 @@ from choreolang.sim.lidar import (
 from choreolang.sim.network import Network, NetworkConfig
 from choreolang.sim.shared_plan import SharedPlan
 from choreolang.sim.workers import (
-    CLOUD,
-    MESSAGE,
-    POSE,
-    STEP,
-    Failure,
     Route,
     WorkerPool,
     auto_workers,
+    step_robots,
     worker_groups,
 )
 from choreolang.sim.world_state import WorldState
@@ -411,7 +407,6 @@ class Simulation:
     ) -> list[StepOutput]:
         """The robots' part of `step` with workers (see `choreolang.sim.workers`): the same
         calls per robot as in-process; the outputs of all, in robot order."""
-        offsets = self._offsets
         pose_list = poses.tolist()
         scan = t + 1e-9 >= self._next_scan_s
         # A scan whose clouds arrive only later is cast while the workers step.
@@ -429,7 +424,7 @@ class Simulation:
                 route = pool.route(index[r] for r in recipients)
             messages.append((arrival, msg, route))
         final_s = self.plan.duration if self.all_started else None
-        pool.send_step(
+        own_poses, own_clouds, own_messages = pool.send_step(
             t,
             pose_list,
             [(seq, *cloud) for seq, cloud in enumerate(clouds)],
@@ -440,33 +435,19 @@ class Simulation:
             self._scan(t, poses, present, spectators)
             self._next_scan_s += self.lidar.period_s
         # This process's robots, meanwhile.
-        here = pool.owner
-        runtimes = self.runtimes
-        outputs: list[StepOutput | None] = [None] * len(runtimes)
-        failure = None
-        key = (POSE, 0)
-        try:
-            for i in pool.own:
-                key = (POSE, i)
-                x, y, th = pose_list[i]
-                runtimes[i].on_pose(t + offsets[i], x, y, th)
-            for seq, (i, arrival, stamp, cloud) in enumerate(clouds):
-                if here[i] < 0:
-                    key = (CLOUD, seq)
-                    runtimes[i].on_cloud(arrival, stamp, cloud)
-            for seq, (arrival, msg, (own, _)) in enumerate(messages):
-                key = (MESSAGE, seq)
-                if isinstance(msg, SyncMessage):
-                    for i in own:
-                        runtimes[i].on_sync_message(arrival + offsets[i], msg)
-                else:
-                    for i in own:
-                        runtimes[i].on_teammate_state(msg)
-            for i in pool.own:
-                key = (STEP, i)
-                outputs[i] = runtimes[i].step(t + offsets[i])
-        except Exception as error:
-            failure = Failure(key, error)
+        own = pool.own
+        mine, failure = step_robots(
+            t,
+            pool.own_runtimes,
+            pool.own_offsets,
+            own,
+            own_poses,
+            own_clouds,
+            own_messages,
+        )
+        outputs: list[StepOutput | None] = [None] * len(self.runtimes)
+        for i, out in zip(own, mine, strict=False):
+            outputs[i] = out
         theirs = pool.collect(outputs)
         if failure is not None or theirs is not None:
             first = min((f for f in (failure, theirs) if f is not None), key=lambda f: f.key)

@@ -254,12 +254,43 @@ def _step(
     """One control step of the worker's robots: (outputs, modes, start instants, last slots)
     or ("error", failure)."""
     _, t, poses, clouds, messages, final_s = request
+    outputs, failure = step_robots(
+        t, runtimes, offsets, indices, poses, unpack_clouds(clouds), messages
+    )
+    if failure is None:
+        try:
+            modes = [rt.mode for rt in runtimes]
+            starts = [rt.sync.start_s for rt in runtimes]
+            slots = None if final_s is None else [rt.slot_world(final_s) for rt in runtimes]
+        except Exception as error:  # raised again in the main process
+            failure = Failure((STEP + 1, 0), error)
+    if failure is not None:
+        return ("error", Failure(failure.key, _portable(failure.error)))
+    return ("ok", outputs, modes, starts, slots)
+
+
+def step_robots(
+    t: float,
+    runtimes: Sequence[RobotRuntime],
+    offsets: Sequence[float],
+    indices: Sequence[int],
+    poses: Sequence[Sequence[float]],
+    clouds: Iterable[tuple[int, int, float, float, Any]],
+    messages: Iterable[tuple[int, float, Any, Sequence[int]]],
+) -> tuple[list[StepOutput], Failure | None]:
+    """One process's share of a control step (a worker's, or the main process's own robots):
+    `runtimes` with their clock `offsets` and robot `indices`; their `poses` at true time t;
+    the `clouds` (sequence, local robot, arrival, stamp — robot clocks —, scan) and `messages`
+    (sequence, true arrival, payload, local recipients) due, in order. The calls are those of
+    the in-process loop, robot by robot. The outputs, and the first failure (then the outputs
+    are incomplete)."""
+    outputs: list[StepOutput] = []
     key = (POSE, 0)
     try:
         for k, (rt, (x, y, th)) in enumerate(zip(runtimes, poses, strict=True)):
             key = (POSE, indices[k])
             rt.on_pose(t + offsets[k], x, y, th)
-        for seq, k, arrival, stamp, cloud in unpack_clouds(clouds):
+        for seq, k, arrival, stamp, cloud in clouds:
             key = (CLOUD, seq)
             runtimes[k].on_cloud(arrival, stamp, cloud)
         for seq, arrival, msg, local in messages:
@@ -270,16 +301,12 @@ def _step(
             else:
                 for k in local:
                     runtimes[k].on_teammate_state(msg)
-        outputs = []
         for k, rt in enumerate(runtimes):
             key = (STEP, indices[k])
             outputs.append(rt.step(t + offsets[k]))
-        modes = [rt.mode for rt in runtimes]
-        starts = [rt.sync.start_s for rt in runtimes]
-        slots = None if final_s is None else [rt.slot_world(final_s) for rt in runtimes]
-    except Exception as error:  # raised again in the main process
-        return ("error", Failure(key, _portable(error)))
-    return ("ok", outputs, modes, starts, slots)
+    except Exception as error:
+        return outputs, Failure(key, error)
+    return outputs, None
 
 
 def pack_clouds(clouds: list[tuple[int, int, float, float, Any]]) -> Any:
@@ -431,6 +458,16 @@ class WorkerPool:
             raise
         self.own = [i for i, w in enumerate(self.owner) if w < 0]
         """The robots the main process steps."""
+        self.local = [0] * len(roles)
+        """Robot index → its index among the robots of its process."""
+        for k, i in enumerate(self.own):
+            self.local[i] = k
+        for worker in self.workers:
+            for k, i in enumerate(worker.indices):
+                self.local[i] = k
+        self.own_runtimes: list[RobotRuntime] = []
+        self.own_offsets: list[float] = []
+        """The main process's robots' runtimes and clock offsets (`hand_over`)."""
         self.began = time.monotonic()
 
     def boot(self, wait: bool = False) -> bool:
@@ -457,6 +494,8 @@ class WorkerPool:
         """Give every (ready) worker its robots' runtimes, as they are now; `remote` holds
         what this process may still read of them."""
         self._runtimes = list(runtimes)
+        self.own_runtimes = [runtimes[i] for i in self.own]
+        self.own_offsets = [float(offsets[i]) for i in self.own]
         for worker in self.workers:
             group = worker.indices
             setup = (
@@ -473,16 +512,13 @@ class WorkerPool:
                 self.remote[i] = RemoteRuntime(runtimes[i], self, w, k)
 
     def route(self, robots: Iterable[int]) -> Route:
-        """Who of `robots` gets a message: (those the main process steps, per worker the
-        local indices of its robots among them)."""
+        """Who of `robots` gets a message: the local indices of those the main process steps
+        (in `own`) and, per worker, those of its robots."""
         own: list[int] = []
         theirs: list[list[int]] = [[] for _ in self.workers]
         for i in robots:
             w = self.owner[i]
-            if w < 0:
-                own.append(i)
-            else:
-                theirs[w].append(self.workers[w].local[i])
+            (own if w < 0 else theirs[w]).append(self.local[i])
         return own, theirs
 
     @property
@@ -499,22 +535,26 @@ class WorkerPool:
         clouds: Iterable[tuple[int, int, float, float, Any]],
         messages: Iterable[tuple[int, float, Any, Route]],
         final_s: float | None,
-    ) -> None:
+    ) -> tuple[list[list[float]], list[Any], list[Any]]:
         """Send every worker its robots' share of a step: `poses` of every robot; `clouds`
         (sequence, robot, arrival, stamp — robot clocks —, scan) and `messages` (sequence,
         true arrival, payload, its `route`) due; `final_s`: the plan time whose slots to
-        report (None: none)."""
+        report (None: none). The main process's share: the poses, clouds and messages of
+        `step_robots` for the robots in `own`."""
         self._final_s = final_s
-        per_clouds: list[list[Any]] = [[] for _ in self.workers]
+        n = len(self.workers)
+        per_clouds: list[list[Any]] = [[] for _ in range(n + 1)]  # [-1]: the main process's
+        local = self.local
+        owner = self.owner
         for seq, i, arrival, stamp, cloud in clouds:
-            w = self.owner[i]
-            if w >= 0:
-                per_clouds[w].append((seq, self.workers[w].local[i], arrival, stamp, cloud))
-        per_messages: list[list[Any]] = [[] for _ in self.workers]
-        for seq, arrival, msg, (_, theirs) in messages:
-            for w, local in enumerate(theirs):
-                if local:
-                    per_messages[w].append((seq, arrival, msg, local))
+            per_clouds[owner[i]].append((seq, local[i], arrival, stamp, cloud))
+        per_messages: list[list[Any]] = [[] for _ in range(n + 1)]
+        for seq, arrival, msg, (own, theirs) in messages:
+            if own:
+                per_messages[-1].append((seq, arrival, msg, own))
+            for w, mine in enumerate(theirs):
+                if mine:
+                    per_messages[w].append((seq, arrival, msg, mine))
         for w, worker in enumerate(self.workers):
             request = (
                 _STEP,
@@ -525,6 +565,7 @@ class WorkerPool:
                 final_s,
             )
             self._send(worker, pickle.dumps(request, PROTOCOL))
+        return [poses[i] for i in self.own], per_clouds[-1], per_messages[-1]
 
     def collect(self, outputs: list[StepOutput | None]) -> Failure | None:
         """Fill in the outputs of the workers' robots (and their remote modes, starts and
