@@ -137,6 +137,18 @@ def test_the_real_runtimes_are_back_after_the_run(plan: Plan) -> None:
     assert shared.trace.mode_reasons == alone.trace.mode_reasons
 
 
+def test_a_run_in_parts_goes_on_in_either_way(plan: Plan) -> None:
+    # the runtimes back from the workers go on stepping here, or in new workers
+    alone = _run(plan, 1)
+    for later in (1, 2):
+        sim = Simulation(plan, open_floor(), seed=3, config=SimConfig(workers=2))
+        sim.run(until_s=4.0)
+        sim.config = SimConfig(workers=later)
+        sim.run()
+        assert trace_digest(sim.trace.arrays()) == trace_digest(alone.trace.arrays())
+        assert sim.trace.events == alone.trace.events
+
+
 def test_one_process_runs_no_worker(plan: Plan) -> None:
     sim = _run(plan, 1)
     assert sim.worker_pids == [] and sim.workers_wall_time_s == 0.0

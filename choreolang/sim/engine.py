@@ -327,6 +327,14 @@ class Simulation:
         self._role_index = {role: i for i, role in enumerate(self.roles)}
         self._teammates_of = [[r for r in self.roles if r != role] for role in self.roles]
         """Who a robot's broadcasts go to (never changed: the network keeps the lists)."""
+        self._bind_receivers()
+        self.done_reason: str | None = None
+        self._pool: WorkerPool | None = None
+        """The worker processes while `run` steps with them (`SimConfig.workers` > 1)."""
+        self._teammate_routes: dict[int, Route] = {}
+
+    def _bind_receivers(self) -> None:
+        """The message handlers of `runtimes` (again when they were replaced)."""
         self._receivers = [
             (rt.on_sync_message, rt.on_teammate_state, off)
             for rt, off in zip(self.runtimes, self._offsets, strict=True)
@@ -339,10 +347,6 @@ class Simulation:
         """A list of `_teammates_of` (by identity: it lives as long as the simulation) → those
         robots' `_receivers`, in its order. A perfect network delivers every copy of a
         broadcast at once, to that very list."""
-        self.done_reason: str | None = None
-        self._pool: WorkerPool | None = None
-        """The worker processes while `run` steps with them (`SimConfig.workers` > 1)."""
-        self._teammate_routes: dict[int, Route] = {}
 
     # --- clocks -----------------------------------------------------------------------------
 
@@ -658,6 +662,7 @@ class Simulation:
             if pool is not None:
                 began = clock()
                 self.runtimes = pool.finish() or self.runtimes
+                self._bind_receivers()
                 self.workers_wall_time_s += clock() - began
         except BaseException:
             if pool is not None:
