@@ -146,11 +146,12 @@ def bench_formation() -> None:
 
 def with_and_without_workers(plan, world, repeats: int, until_s: float | None = None):
     """Runs with workers = 1 and = 2 side by side (alternating, `repeats` pairs), printed: the
-    best speed of each, the time to start the worker and get the runtimes back, and the ratio
+    best speed of each, the time to start the worker, hand it its runtimes and get them back
+    (and how many steps this process took alone before the worker was up), and the ratio
     of the stepping loops' wall times per pair (median, min–max: the machine's noise). The
     best workers = 1 speed and its last simulation."""
     speeds: dict[int, list[float]] = {1: [], 2: []}
-    setup, ratios, sim1 = [], [], None
+    setup, handed, ratios, sim1 = [], [], [], None
     for _ in range(repeats):
         walls = {}
         for workers in (1, 2):
@@ -162,6 +163,9 @@ def with_and_without_workers(plan, world, repeats: int, until_s: float | None = 
                 sim1 = sim
             else:
                 setup.append(sim.workers_wall_time_s)
+                handed.append(
+                    sim.step_index if sim.workers_from_step is None else sim.workers_from_step
+                )
         ratios.append(walls[2] / walls[1])
     for workers in (1, 2):
         note = "the robots in this process" if workers == 1 else "main + 1 worker process"
@@ -171,9 +175,10 @@ def with_and_without_workers(plan, world, repeats: int, until_s: float | None = 
             f"(best of {repeats}) {note}",
         )
     row(
-        "  workers=2: starting the worker, runtimes back",
-        f"{np.median(setup):.2f} s",
-        f"(median of {repeats}; not in the loop's time)",
+        "  workers=2: spawning, handing over, runtimes back",
+        f"{np.median(setup):.3f} s",
+        f"(median of {repeats}; not in the loop's time; steps here until the worker is up:"
+        f" {np.median(handed):.0f})",
     )
     row(
         "  wall time workers=2 / workers=1 (loop)",
