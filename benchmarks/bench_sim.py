@@ -144,7 +144,9 @@ def bench_formation() -> None:
             )
 
 
-def with_and_without_workers(plan, world, repeats: int, until_s: float | None = None):
+def with_and_without_workers(
+    plan, world, repeats: int, until_s: float | None = None, target: str = ""
+):
     """Runs with workers = 1 and = 2 side by side (alternating, `repeats` pairs), printed: the
     best speed of each, the time to start the worker, hand it its runtimes and get them back
     (and how many steps this process took alone before the worker was up), and the ratio
@@ -172,7 +174,8 @@ def with_and_without_workers(plan, world, repeats: int, until_s: float | None = 
         row(
             f"simulated / wall time of the stepping loop, workers={workers}",
             f"{max(speeds[workers]):.1f}×",
-            f"(best of {repeats}) {note}",
+            f"(best of {repeats}{target if workers == 1 else ''}) {note}, "
+            f"{sim1.t_s:.1f} s simulated",
         )
     row(
         "  workers=2: spawning, handing over, runtimes back",
@@ -258,13 +261,8 @@ def bench_speed(repeats: int, until_s: float | None = None) -> tuple:
     print(
         f"1. Listing 6.3, row gap 2.0 m ({how}), {len(plan.roles)} robots, 256 rays, 10 Hz{part}:"
     )
-    best, sim = with_and_without_workers(plan, world, repeats, until_s)
-    m_contacts = len(sim.contact_list)
-    row(
-        "simulated / wall time, workers=1",
-        f"{best:.0f}×",
-        f"(target ≥ 200×) {sim.t_s:.1f} s simulated, {m_contacts} contacts",
-    )
+    best, sim = with_and_without_workers(plan, world, repeats, until_s, "; target ≥ 200×")
+    row("contacts", f"{len(sim.contact_list)}", "(workers=1)")
     parts = breakdown(plan, world, until_s)
     whole = parts.pop("whole step")
     runtime = parts.pop("runtime")
@@ -292,12 +290,7 @@ def bench_fleet(repeats: int) -> None:
     plan, how = fleet_50()
     world = parse_world(FLEET_HALL)
     print(f"2. {len(plan.roles)} robots with LIDARs ({how}), 256 rays each, 10 Hz:")
-    best, sim = with_and_without_workers(plan, world, repeats)
-    row(
-        "simulated / wall time, workers=1",
-        f"{best:.1f}×",
-        f"(target ≥ 5×) {sim.t_s:.1f} s simulated",
-    )
+    with_and_without_workers(plan, world, repeats, target="; target ≥ 5×")
 
 
 def per_call(make, reps: int) -> float:
