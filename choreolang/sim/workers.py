@@ -36,12 +36,14 @@ or does not answer within `REPLY_TIMEOUT_S` is a `SimulationError`. POSIX only (
 
 from __future__ import annotations
 
+import gc
 import io
 import math
 import multiprocessing
 import multiprocessing.connection
 import os
 import pickle
+import select
 import signal
 import socket
 import subprocess
@@ -81,10 +83,12 @@ Route = tuple[list[int], list[list[int]]]
 """`WorkerPool.route`."""
 
 
-MAIN_WORK_ROBOTS = (1.0, 0.08)
-"""The main process's own share of a step — ray casting, the network, kinematics, contacts,
-and sending and receiving the workers' parts — as robots' runtimes: a + b × robots of them
-(measured: see `worker_groups`)."""
+MAIN_WORK_ROBOTS = (1.0, 0.02)
+"""The main process's own share of a step before it waits for the workers — ray casting, the
+network, sending the workers their parts — as robots' runtimes: a + b × robots of them.
+Measured (thread CPU time per step, Listing 6.3 wide and the 50-robot benchmark): with 4
+robots the main process's part without robots is ~1.1 robots' worth (a worker's IPC included),
+with 50 robots ~2; kinematics, contacts and receiving come after the wait, whoever steps."""
 
 
 def worker_groups(robots: int, workers: int) -> list[list[int]]:
@@ -197,7 +201,7 @@ def load_runtimes(data: bytes, plans: dict[str, Any]) -> list[RobotRuntime]:
     with _RECEIVING_LOCK:
         _RECEIVING.append(plans)
         try:
-            runtimes: list[RobotRuntime] = pickle.loads(data)
+            runtimes: list[RobotRuntime] = loads(data)
         finally:
             _RECEIVING.pop()
     return runtimes
@@ -222,7 +226,7 @@ def serve(fd: int) -> None:
             return
         plans = {"plan": plan, "shared": SharedPlan(plan)}
         _send(conn, ("plan",))
-        runtimes_bytes, offsets, indices = pickle.loads(conn.recv_bytes())
+        runtimes_bytes, offsets, indices = loads(conn.recv_bytes())
     except (EOFError, OSError):
         return
     try:
@@ -233,7 +237,7 @@ def serve(fd: int) -> None:
     _send(conn, ("ready",))
     while True:
         try:
-            request = pickle.loads(conn.recv_bytes())
+            request = loads(conn.recv_bytes())
         except (EOFError, OSError):
             return
         kind = request[0]
@@ -339,6 +343,19 @@ def unpack_clouds(packed: Any) -> list[tuple[int, int, float, float, Any]]:
     return [(*head, scan) for head, scan in zip(heads, scans, strict=True)]
 
 
+def loads(data: bytes) -> Any:
+    """`pickle.loads` without the cyclic garbage collector: a fleet's sync messages are
+    thousands of small objects, and collections started while they are made took longer
+    than making them."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return pickle.loads(data)
+    finally:
+        if enabled:
+            gc.enable()
+
+
 def _portable(error: BaseException) -> BaseException:
     """`error` if it survives pickling, else a WorkerError with its type, text and traceback."""
     try:
@@ -425,6 +442,8 @@ class _Worker:
                 start_new_session=True,
             )
             self.conn = multiprocessing.connection.Connection(mine.detach())
+        self.poller = select.poll()
+        self.poller.register(self.conn.fileno(), select.POLLIN)
 
     @property
     def alive(self) -> bool:
@@ -476,7 +495,7 @@ class WorkerPool:
         for worker in self.workers:
             while worker.stage < 2:
                 left = START_TIMEOUT_S - (time.monotonic() - self.began)
-                if not wait and not worker.conn.poll(0):
+                if not wait and not worker.poller.poll(0):
                     if not worker.alive:
                         raise self._died(worker)
                     if left < 0:
@@ -637,12 +656,13 @@ class WorkerPool:
             raise self._died(worker) from None
 
     def _receive(self, worker: _Worker, timeout_s: float) -> Any:
-        return pickle.loads(self._receive_bytes(worker, timeout_s))
+        return loads(self._receive_bytes(worker, timeout_s))
 
     def _receive_bytes(self, worker: _Worker, timeout_s: float) -> bytes:
         deadline = time.monotonic() + timeout_s
         conn = worker.conn
-        while not conn.poll(min(1.0, max(0.0, deadline - time.monotonic()))):
+        # select.poll: `Connection.poll` costs ~25 µs more a step in its selector.
+        while not worker.poller.poll(1000.0 * min(1.0, max(0.0, deadline - time.monotonic()))):
             if not worker.alive:
                 raise self._died(worker)
             if time.monotonic() >= deadline:
