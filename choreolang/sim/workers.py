@@ -317,8 +317,9 @@ def step_robots(
 
 def pack_clouds(clouds: list[tuple[int, int, float, float, Any]]) -> Any:
     """`clouds` (sequence, robot, arrival, stamp, scan) as they travel to a worker: when all
-    are `LayeredScan`s of the same layers (the scans of one cast), their points in one array
-    — one numpy array pickles many times faster than one per scan. See `unpack_clouds`."""
+    are `LayeredScan`s of the same layers (the scans of one cast), their points in one array,
+    as bytes — numpy pickles even a tiny array in ~7 µs, bytes take nothing. See
+    `unpack_clouds`."""
     if not clouds:
         return clouds
     first = clouds[0][4]
@@ -333,14 +334,20 @@ def pack_clouds(clouds: list[tuple[int, int, float, float, Any]]) -> Any:
     points = np.empty((len(clouds), *first.points_xy.shape), first.points_xy.dtype)
     for r, c in enumerate(clouds):
         points[r] = c[4].points_xy
-    return ([c[:4] for c in clouds], points, first.layer_z, first.layer_class)
+    arrays = [
+        (a.tobytes(), a.dtype.str, a.shape) for a in (points, first.layer_z, first.layer_class)
+    ]
+    return ([c[:4] for c in clouds], arrays)
 
 
 def unpack_clouds(packed: Any) -> list[tuple[int, int, float, float, Any]]:
     """The clouds of `pack_clouds`, each scan a `LayeredScan` equal to the one packed."""
     if isinstance(packed, list):
         return packed
-    heads, points, layer_z, layer_class = packed
+    heads, arrays = packed
+    points, layer_z, layer_class = (
+        np.frombuffer(data, dtype).reshape(shape).copy() for data, dtype, shape in arrays
+    )
     scans = LayeredScan.fleet(points, layer_z, layer_class)
     return [(*head, scan) for head, scan in zip(heads, scans, strict=True)]
 
