@@ -7,7 +7,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 EXIT_OK = 0
 EXIT_FAILED = 1  # a collision, or a robot that failed (error state, refused, never started)
@@ -44,6 +44,14 @@ def add_parser(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     simulate.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     simulate.add_argument(
+        "--workers",
+        metavar="N|auto",
+        default="auto",
+        help="processes stepping the robots' runtimes, with the same results as one: 1 steps "
+        "them all in this process; auto (the default): for a run of 20,000 robot-steps or "
+        "more (50 robots for 40 s) one more process per idle core, else 1",
+    )
+    simulate.add_argument(
         "--realtime",
         action="store_true",
         help="watch the run live in a window, at real time (needs a display)",
@@ -63,6 +71,17 @@ def add_parser(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 def _error(message: str) -> int:
     print(f"choreo: error: {message}", file=sys.stderr)
     return EXIT_USAGE
+
+
+def parse_workers(text: str) -> int | Literal["auto"] | None:
+    """`--workers`: a whole number ≥ 1 or "auto"; None for anything else."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        n = int(text)
+    except ValueError:
+        return None
+    return n if n >= 1 else None
 
 
 def has_display() -> bool:
@@ -128,6 +147,9 @@ def _compile(path: str, fleet: str | None = None) -> Any:
 def _run_simulate(args: argparse.Namespace) -> int:
     from choreolang.world import WorldError, load_world, open_floor
 
+    workers = parse_workers(args.workers)
+    if workers is None:
+        return _error(f"--workers must be a whole number ≥ 1 or 'auto', got {args.workers!r}")
     if args.realtime and not has_display():
         return _error(
             "--realtime needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); run "
@@ -140,11 +162,12 @@ def _run_simulate(args: argparse.Namespace) -> int:
         world = load_world(args.world) if args.world else open_floor()
     except WorldError as error:
         return _error(str(error))
-    from choreolang.sim import Simulation, SimulationError
+    from choreolang.sim import SimConfig, Simulation, SimulationError
     from choreolang.sim import metrics as sim_metrics
 
     try:
-        sim = Simulation(plan, world, controller=args.controller, seed=args.seed)
+        config = SimConfig(workers=workers)
+        sim = Simulation(plan, world, controller=args.controller, seed=args.seed, config=config)
     except SimulationError as error:
         return _error(str(error))
     out = Path(args.out)
@@ -153,8 +176,11 @@ def _run_simulate(args: argparse.Namespace) -> int:
     except OSError as error:
         return _error(f"cannot create '{out}': {error.strerror or error}")
     on_step = _live(sim) if args.realtime else None
-    with _progress(sim) as progress:
-        sim.run(progress=progress, on_step=on_step)
+    try:
+        with _progress(sim) as progress:
+            sim.run(progress=progress, on_step=on_step)
+    except SimulationError as error:  # a worker process failed
+        return _error(str(error))
     from choreolang.sim import SimResult
 
     result = SimResult(sim_metrics.compute(sim), sim)
@@ -242,9 +268,17 @@ def _summary(result: Any, out: Path, animation: str) -> None:
     )
     robots_held = [h["robot"] for h in m["holds"]]
     holds = max((robots_held.count(r) for r in set(robots_held)), default=0)
+    sim = result.simulation
+    workers = len(sim.worker_pids)
+    started = (
+        f" (+ {sim.workers_wall_time_s:.2f} s to start and end {workers} worker process"
+        f"{'es' if workers > 1 else ''})"
+        if workers
+        else ""
+    )
     lines = [
-        f"simulated {m['sim_time_s']:.1f} s{_ended(result)} in {m['wall_time_s']:.2f} s "
-        f"({m['speedup']}× real time), {len(result.simulation.roles)} robots, "
+        f"simulated {m['sim_time_s']:.1f} s{_ended(result)} in {m['wall_time_s']:.2f} s"
+        f"{started} ({m['speedup']}× real time), {len(sim.roles)} robots, "
         f"{m['run']['controller']} controller",
         f"formation: max pair error {f['max_pair_error_m']} m, max slot error "
         f"{f['max_slot_error_m']} m, rms {f['rms_slot_error_m']} m",

@@ -9,6 +9,7 @@ every control step's poses, commands, slots, plan times, modes and stop flags, r
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 from pathlib import Path
@@ -74,8 +75,12 @@ def grid_16_plan() -> Plan:
     return plan_of(text)
 
 
-def summary(name: str) -> dict[str, Any]:
+def summary(name: str, workers: int = 1, handed: list[int | None] | None = None) -> dict[str, Any]:
+    """What is pinned of run `name`, simulated with `workers` processes (`SimConfig`; the
+    step the workers began at is appended to `handed`)."""
     plan_name, world_name, controller, seed, config = RUNS[name]
+    if workers != 1:
+        config = dataclasses.replace(config or SimConfig(), workers=workers)
     if plan_name == GRID_16:
         plan = grid_16_plan()
     else:
@@ -86,6 +91,8 @@ def summary(name: str) -> dict[str, Any]:
     for key in ("wall_time_s", "speedup"):
         metrics.pop(key)
     sim = result.simulation
+    if handed is not None:
+        handed.append(sim.workers_from_step)
     return {
         "steps": sim.step_index,
         "done": sim.done_reason,
