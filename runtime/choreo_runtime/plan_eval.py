@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 from bisect import bisect_right
 from functools import partial
-from typing import Any, Callable, List, Tuple
+from typing import Any, Callable, Dict, Generic, List, Tuple, TypeVar
 
 import numpy as np
 
@@ -194,6 +194,39 @@ def _kappa_bounds(row: Tuple[float, ...], a: float, b: float) -> Tuple[float, fl
     return k0, k1, k2
 
 
+RECALLED = 64
+"""How many results a `Recalled` function keeps; beyond this it starts afresh."""
+
+_R = TypeVar("_R")
+
+
+class Recalled(Generic[_R]):
+    """A leader's function of one float for the scalar backend, its latest results kept by
+    argument. Every robot of a formation evaluates the same leader at the same plan time in
+    its control step (its arc length then, and for an own-track slot its heading
+    `anchor` behind), and the robots of one row the same path point: in one process (the
+    simulator's robots share one plan) these are computed once. The same argument gives the
+    same floats, so every answer is exactly that of evaluating afresh; 0.0 and -0.0, one key
+    for a dict, are never kept."""
+
+    __slots__ = ("function", "results")
+
+    def __init__(self, function: Callable[[float], _R]) -> None:
+        self.function = function
+        self.results: Dict[float, _R] = {}
+
+    def __call__(self, x: float) -> _R:
+        results = self.results
+        found = results.get(x)
+        if found is None:
+            found = self.function(x)
+            if x != 0.0:
+                if len(results) >= RECALLED:
+                    results.clear()
+                results[x] = found
+        return found
+
+
 class LeaderTable:
     """One leader's interpolants: arc length over time, and its path over arc length."""
 
@@ -241,6 +274,10 @@ class LeaderTable:
         )
         self._kappa_min = bounds.min(axis=1)
         self._kappa_max = bounds.max(axis=1)
+        # The scalar evaluations every robot on this leader asks for alike (`Recalled`).
+        self.recalled_s = Recalled(partial(self.s_at, SCALAR))
+        self.recalled_path = Recalled(partial(self.path_at, SCALAR))
+        self.recalled_turning = Recalled(partial(self.turning_at, SCALAR))
 
     def s_at(self, ops: Any, t: Any) -> Tuple[Any, Any]:
         """Arc length s (m) and its rate ds/dt (m/s) at time t; held before and after."""
@@ -478,10 +515,18 @@ class SegmentTable:
         # What `state_at` hands `slot_on_path` for one time: the leader's functions bound to
         # the scalar backend (the station solve asks for the heading alone, and takes the
         # first two of `turning_at`'s three values rather than go through `heading_at`).
+        # Recalled where robots ask alike: the heading at the leader's arc length (less the
+        # anchor), the same for every own-track slot, and the path point of a slot without
+        # the station solve, the same for a whole row; the station solve's steps and the
+        # path at its result are the slot's own.
+        if self.own_track:
+            path_at: Callable[[float], Any] = partial(leader.path_at, SCALAR)
+        else:
+            path_at = leader.recalled_path
         self._scalar_path = (
-            partial(leader.path_at, SCALAR),
+            path_at,
             partial(leader.turning_at, SCALAR),
-            partial(leader.turning_at, SCALAR),
+            leader.recalled_turning,
         )
         self.s_start = float(leader.s_at(SCALAR, t0)[0])
         self.travel_m = float(leader.s_at(SCALAR, t1)[0]) - self.s_start
@@ -504,14 +549,15 @@ class SegmentTable:
         it holds the segment's end pose (so the twist is zero there).
         """
         leader = self.leader
-        s_lead, sdot = leader.s_at(ops, t)
-        sdot = sdot * moving
         if ops is SCALAR:
+            s_lead, sdot = leader.recalled_s(t)
             path_at, heading_at, turning_at = self._scalar_path
         else:
+            s_lead, sdot = leader.s_at(ops, t)
             path_at = partial(leader.path_at, ops)
             heading_at = partial(leader.heading_at, ops)
             turning_at = partial(leader.turning_at, ops)
+        sdot = sdot * moving
         x, y, theta, v_per_s, w_per_s = slot_on_path(
             ops,
             path_at,

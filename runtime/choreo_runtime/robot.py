@@ -57,7 +57,7 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Dict, List, Optional, Sequence, Tuple, Union
+from typing import TYPE_CHECKING, Any, ClassVar, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -204,6 +204,30 @@ class RobotState:
     resume_at_s: Optional[float] = None
     """When that hold ends (sender's clock): every plan clock runs again from this instant;
     None while the sender still holds."""
+
+    _checked: ClassVar[Optional[Tuple[float, Optional[float]]]] = None
+    """(t_s, pose_t_s or t_s — None without `plan_pose`) as `checked_times` found them valid,
+    set on the instance by the first recipient that checked them (a class variable: not a
+    field). A broadcast reaches every teammate as one immutable object: what was valid for
+    one recipient is valid for all, so the others need not check again."""
+
+    def checked_times(self) -> Tuple[float, Optional[float]]:
+        """(t_s, the time of `plan_pose` — None without one) as floats, every time of the
+        state checked finite (RuntimeInputError naming the first that is not); remembered
+        on the state once they are valid."""
+        checked = self._checked
+        if checked is None:
+            t_s = check_time("teammate state t_s", self.t_s)
+            if self.hold_from_s is not None:
+                check_time("teammate state hold_from_s", self.hold_from_s)
+            if self.resume_at_s is not None:
+                check_time("teammate state resume_at_s", self.resume_at_s)
+            pose_t: Optional[float] = None
+            if self.plan_pose is not None:
+                pose_t = t_s if self.pose_t_s is None else check_time("pose_t_s", self.pose_t_s)
+            checked = (t_s, pose_t)
+            object.__setattr__(self, "_checked", checked)
+        return checked
 
 
 @record
@@ -499,28 +523,20 @@ class RobotRuntime:
         role = msg.role
         if role == self.role or role not in self._mate_reach:  # every plan role
             return
-        t_s = check_time("teammate state t_s", msg.t_s)
-        hold_from = msg.hold_from_s
-        if hold_from is not None:
-            check_time("teammate state hold_from_s", hold_from)
-        if msg.resume_at_s is not None:
-            check_time("teammate state resume_at_s", msg.resume_at_s)
-        plan_pose = msg.plan_pose
-        if plan_pose is not None:  # every time checked before anything is kept
-            pose_t = t_s if msg.pose_t_s is None else check_time("pose_t_s", msg.pose_t_s)
+        t_s, pose_t = msg.checked_times()  # every time checked before anything is kept
         known = self._teammates.get(role)
         if known is None or t_s >= known.t_s:
             self._teammates[role] = msg
-            if hold_from is not None:
+            if msg.hold_from_s is not None:
                 self._mate_holds[role] = msg
             elif known is not None and known.hold_from_s is not None:
                 del self._mate_holds[role]
-        if plan_pose is not None:
+        if pose_t is not None:
             history = self._mate_poses.get(role)
             if history is None:
                 radius = 0.5 * math.hypot(*self._mate_reach[role][:2])
                 history = self._mate_poses[role] = PoseHistory(1.0, radius)
-            history.add(pose_t, plan_pose)
+            history.add(pose_t, msg.plan_pose)
 
     def on_sync_message(self, t: float, msg: SyncMessage) -> None:
         """A sync message received at `t`."""

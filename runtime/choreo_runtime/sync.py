@@ -105,6 +105,10 @@ class SyncMessage:
     _echo_index: ClassVar[Optional[Dict[str, Tuple[Echo, ...]]]] = None
     """`echoes_of`'s index, set on the instance at its first call (a class variable: not a
     field of the message)."""
+    _checked_sent_s: ClassVar[Optional[float]] = None
+    """`sent_at_s` as `StartSync.on_message` checked it, together with `protocol`; set on the
+    instance by the first recipient that checked them, so that the others need not (the
+    message is immutable: what was valid for one recipient is valid for all)."""
 
     def echoes_of(self, role: str) -> Tuple[Echo, ...]:
         """The echoes of `role`'s messages, in order (one, from a well-formed sender). A
@@ -206,13 +210,17 @@ class StartSync:
         self.role = role
         self.roles = tuple(roles)
         self.peers = tuple(r for r in self.roles if r != role)
+        self._peer_set = frozenset(self.peers)
         self.digest = digest
         self.config = config or SyncConfig()
         self.phase = SyncPhase.NETWORK_TEST
         self.proposal_s: Optional[float] = None
         self.start_s: Optional[float] = None
         self.unknown_senders: List[str] = []
-        self._last_from: Dict[str, Tuple[float, float]] = {}  # peer -> (its sent_at, arrival)
+        self._last_from: Dict[str, Echo] = {}
+        """peer → the echo of its latest message (its sent_at, our arrival time), for our
+        next broadcast; echoed in `_echo_order`."""
+        self._echo_order = tuple(sorted(self.peers))
         self._digests: Dict[str, str] = {}
         self._protocols: Dict[str, int] = {}
         self._proposals: Dict[str, float] = {}
@@ -250,19 +258,22 @@ class StartSync:
         sender = msg.sender
         if sender == self.role:
             return
-        if sender not in self.peers:
+        if sender not in self._peer_set:
             if sender not in self.unknown_senders:
                 self.unknown_senders.append(sender)
             return
-        sent = check_time("sync message sent_at_s", msg.sent_at_s)
         protocol = msg.protocol
-        if not is_protocol_version(protocol):
-            raise RuntimeInputError(
-                "sync message protocol must be a version number >= 1, got {!r}".format(protocol)
-            )
+        sent = msg._checked_sent_s
+        if sent is None:
+            sent = check_time("sync message sent_at_s", msg.sent_at_s)
+            if not is_protocol_version(protocol):
+                raise RuntimeInputError(
+                    "sync message protocol must be a version number >= 1, got {!r}".format(protocol)
+                )
+            object.__setattr__(msg, "_checked_sent_s", sent)
         previous = self._last_from.get(sender)
-        if previous is None or sent > previous[0]:
-            self._last_from[sender] = (sent, t_s)  # echoed in our next broadcast
+        if previous is None or sent > previous.sent_at_s:
+            self._last_from[sender] = Echo(sender, sent, t_s)  # echoed in our next broadcast
         if msg.started:
             self._peers_started.add(sender)
         if self.phase == SyncPhase.STARTED:
@@ -327,9 +338,8 @@ class StartSync:
         if last is not None and t_s - last < 0.9 * self.config.period_s:
             return None
         self._last_broadcast_s = t_s
-        echoes = tuple(
-            Echo(peer, sent, arrival) for peer, (sent, arrival) in sorted(self._last_from.items())
-        )
+        last_from = self._last_from
+        echoes = tuple([last_from[peer] for peer in self._echo_order if peer in last_from])
         return SyncMessage(
             self.role,
             t_s,
