@@ -523,7 +523,8 @@ class RobotRuntime:
         role = msg.role
         if role == self.role or role not in self._mate_reach:  # every plan role
             return
-        t_s, pose_t = msg.checked_times()  # every time checked before anything is kept
+        checked = msg._checked  # every time checked before anything is kept
+        t_s, pose_t = msg.checked_times() if checked is None else checked
         known = self._teammates.get(role)
         if known is None or t_s >= known.t_s:
             self._teammates[role] = msg
@@ -843,9 +844,9 @@ class RobotRuntime:
         if self.mode != Mode.RUNNING or self.clock.start_s is None:
             return False
         clock = self.clock
+        if self._hold is None and not self._mate_holds:
+            return not clock.running  # no hold known (`_hold_episodes` would be empty)
         episodes = self._hold_episodes()
-        if not episodes:
-            return not clock.running
         eps = 1e-9
         pt = clock.time_at(t)
         if clock.running:
@@ -938,8 +939,9 @@ class RobotRuntime:
         if self.follower.name == "thesis":
             force = self.safety.force(pose)  # the obstacles push where the robot is
         ahead = 0.0
+        running = self.clock.running  # nothing here changes the clock
         # The thesis follower stays the thesis's: a baseline without lag compensation.
-        lag = self.lag.lag_s if self.clock.running and self.follower.name == "tracking" else 0.0
+        lag = self.lag.lag_s if running and self.follower.name == "tracking" else 0.0
         if lag > 0.0:
             # What is commanded now shows about `lag` later: compare where the commands in
             # flight will have taken the robot with where its slot will be then.
@@ -949,11 +951,11 @@ class RobotRuntime:
             lagged = self.slot_world(self.clock.time_at(pose_t) + lag)
             assert lagged is not None  # the plan is anchored: `slot` exists
             slot = lagged
-        if self.clock.running:
+        if running:
             ahead += 0.5 * self.config.control_period_s
         preview = min(max(pt_now + ahead, 0.0), self.plan.duration)
         v_r, w_r = self.plan.slot_twist(self.role, preview)
-        if self.clock.running:
+        if running:
             return self.follower.command(
                 t, pose, Reference(slot, v_r, w_r), self._last_command, force
             )
