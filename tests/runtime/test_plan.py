@@ -651,6 +651,43 @@ def test_scalar_and_vectorised_evaluation_agree_everywhere(version):
 
 
 @pytest.mark.parametrize("version", SUPPORTED_VERSIONS)
+def test_recalled_leader_evaluations_give_exactly_the_floats_of_evaluating_afresh(version):
+    from choreo_runtime.plan_eval import RECALLED
+
+    plan = rich_plan(version)
+    recalled = [
+        f
+        for leader in plan._leaders.values()
+        for f in (leader.recalled_s, leader.recalled_path, leader.recalled_turning)
+    ]
+    evaluated = [0]
+
+    def counted(function):
+        def evaluate(x):
+            evaluated[0] += 1
+            return function(x)
+
+        return evaluate
+
+    for f in recalled:
+        f.function = counted(f.function)
+    ts = [0.0, -0.0, *np.linspace(-1.0, 21.0, 3 * RECALLED).tolist()]
+    fresh = {}
+    for t in ts:
+        for role in plan.roles:
+            for f in recalled:
+                f.results.clear()
+            fresh[role, t] = plan.slot_state(role, t)
+    afresh, evaluated[0] = evaluated[0], 0
+    for t in ts:  # every role at one time after the other, as a formation asks
+        for role in plan.roles:
+            assert plan.slot_state(role, t) == fresh[role, t], (role, t)
+    assert evaluated[0] < 0.75 * afresh  # the later roles found what the first one left
+    assert all(len(f.results) <= RECALLED for f in recalled)
+    assert all(0.0 not in f.results for f in recalled)  # 0.0 and -0.0 are never kept
+
+
+@pytest.mark.parametrize("version", SUPPORTED_VERSIONS)
 def test_the_twist_is_the_time_derivative_of_the_pose(version):
     plan = rich_plan(version)
     ts = np.linspace(0.01, 19.99, 2000)

@@ -667,6 +667,23 @@ def test_a_teammate_state_with_a_bad_time_is_refused_as_input(field, value):
     assert runtime._teammates["R2"] is good  # nothing of the bad state was kept
 
 
+def test_one_state_broadcast_is_checked_once_for_all_recipients_and_refused_by_each_if_bad():
+    plan = straight_plan(offsets={"R1": (0.5, 0.6), "R2": (0.5, -0.6)})
+    first, second = RobotRuntime(plan, "R1"), RobotRuntime(plan, "R1")
+    good = RobotState("R2", 1, (0, 0, 0), 0.0, True, "clear", "running", None, (0, 0, 0), 0.5)
+    first.on_teammate_state(good)
+    assert good._checked == (1.0, 0.5)  # remembered by the first recipient, as floats
+    assert good == dataclasses.replace(good)  # not a field: no part of the state's value
+    second.on_teammate_state(good)
+    assert second._teammates["R2"] is good
+    assert second._mate_poses["R2"].latest == (0.5, (0, 0, 0))
+    bad = dataclasses.replace(good, t_s=2.0, pose_t_s=math.nan)
+    for runtime in (first, second):
+        with pytest.raises(RuntimeInputError, match="pose_t_s"):
+            runtime.on_teammate_state(bad)
+        assert runtime._teammates["R2"] is good  # nothing of it kept by either
+
+
 def test_step_time_must_not_go_backwards():
     runtime = RobotRuntime(straight_plan(), "R1")
     runtime.step(1.0)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import heapq
+import math
 import random
 from dataclasses import dataclass, field
 
@@ -244,6 +245,31 @@ def test_a_message_with_no_protocol_version_is_refused_as_input():
         with pytest.raises(RuntimeInputError, match="protocol must be a version number"):
             sync.on_message(0.0, SyncMessage("R2", 0.0, DIGEST, protocol=bad))  # type: ignore[arg-type]
     assert sync.refusal is None
+
+
+def test_one_message_is_checked_once_for_all_recipients_and_refused_by_each_if_bad():
+    r1, r3 = (StartSync(r, ["R1", "R2", "R3"], DIGEST) for r in ("R1", "R3"))
+    good = SyncMessage("R2", 1, DIGEST)
+    r1.on_message(1.01, good)
+    assert good._checked_sent_s == 1.0  # remembered by the first recipient, as a float
+    assert good == dataclasses.replace(good)  # not a field: no part of the message's value
+    r3.on_message(1.02, good)
+    assert [r._last_from["R2"] for r in (r1, r3)] == [Echo("R2", 1.0, 1.01), Echo("R2", 1.0, 1.02)]
+    bad = SyncMessage("R2", math.inf, DIGEST)
+    for sync in (r1, r3):
+        with pytest.raises(RuntimeInputError, match="sent_at_s"):
+            sync.on_message(1.1, bad)
+        assert sync._last_from["R2"].sent_at_s == 1.0
+
+
+def test_echoes_are_broadcast_in_the_order_of_the_senders_names():
+    roles = ["R1", "R2", "R10", "B"]
+    sync = StartSync("R1", roles, DIGEST)
+    for k, sender in enumerate(["R10", "B", "R2"]):
+        sync.on_message(0.5 + k, SyncMessage(sender, 0.1 * k, DIGEST))
+    message = sync.poll(5.0)
+    assert message is not None
+    assert message.echoes == (Echo("B", 0.1, 1.5), Echo("R10", 0.0, 0.5), Echo("R2", 0.2, 2.5))
 
 
 @settings(max_examples=20, deadline=None)
