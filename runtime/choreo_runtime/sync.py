@@ -278,43 +278,62 @@ class StartSync:
             self._peers_started.add(sender)
         if self.phase == SyncPhase.STARTED:
             return  # our echoes still help the others; nothing else can change our course
+        # Whether this message changed what decides the course (`_advance`): every change
+        # is followed by an `_advance` (here, or in `poll` for its hold), so until the next
+        # one `_advance` would do again what it did last time — nothing — but start once
+        # the agreed instant has come.
+        changed = False
         old_digest = self._digests.get(sender)
         if old_digest != msg.digest:
             self._digests[sender] = msg.digest
             _recount(self._digest_counts, old_digest, msg.digest)
-            self._verdict_stale = True
+            self._verdict_stale = changed = True
         old_protocol = self._protocols.get(sender)
         if old_protocol != protocol:
             self._protocols[sender] = protocol
             _recount(self._protocol_counts, old_protocol, protocol)
-            self._verdict_stale = True
+            self._verdict_stale = changed = True
         if msg.proposal_s is not None and sender not in self._proposals:
             self._proposals[sender] = check_time("sync proposal", msg.proposal_s)
+            changed = True
         if msg.refusal:
             self._peer_refusals[sender] = msg.refusal
+            changed = True
         for echo in msg.echoes_of(self.role):
-            self._clock_sample(sender, echo.sent_at_s, echo.received_at_s, sent, t_s)
-        self._advance(t_s)
+            if self._clock_sample(sender, echo.sent_at_s, echo.received_at_s, sent, t_s):
+                changed = True
+        if changed or (
+            self.phase == SyncPhase.AGREED and self.start_s is not None and t_s >= self.start_s
+        ):
+            self._advance(t_s)
 
-    def _clock_sample(self, peer: str, t1: float, t2: float, t3: float, t4: float) -> None:
+    def _clock_sample(self, peer: str, t1: float, t2: float, t3: float, t4: float) -> bool:
+        """Take a clock sample; whether it changed what decides the course: the peers with
+        enough samples, or those whose clocks are in violation."""
         round_trip = (t4 - t1) - (t3 - t2)
         isfinite = math.isfinite
         if not (isfinite(t1) and isfinite(t2) and isfinite(t3)) or round_trip < -1e-6:
-            return  # not a reply to anything we sent: ignore rather than trust
+            return False  # not a reply to anything we sent: ignore rather than trust
         offset = 0.5 * ((t2 - t1) + (t3 - t4))
         samples = self._samples[peer] = self._samples.get(peer, 0) + 1
+        changed = False
         if samples == self.config.min_clock_samples:
             self._sampled_enough += 1
+            changed = True
         best = self._best.get(peer)
         if best is None or round_trip < best[0]:
             uncertain = max(round_trip, 0.0)
             self._best[peer] = (uncertain, offset)
             # `_clock_problem`'s test, on the same numbers as its `clock_estimate`
-            if abs(offset) - 0.5 * uncertain > self.config.clock_tolerance_s:
-                self._clock_bad.add(peer)
-            else:
-                self._clock_bad.discard(peer)
+            bad = abs(offset) - 0.5 * uncertain > self.config.clock_tolerance_s
+            if bad != (peer in self._clock_bad):
+                if bad:
+                    self._clock_bad.add(peer)
+                else:
+                    self._clock_bad.discard(peer)
+                changed = True
             self._verdict_stale = True
+        return changed
 
     def refuse(self, reason: str) -> None:
         """Refuse to start for a reason of our own (off the start slot, in error, stopped by

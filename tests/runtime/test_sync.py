@@ -339,6 +339,32 @@ def test_a_refusal_is_passed_on_with_its_reason():
     assert "R2 is 0.42 m from its start slot" in sync.refusal
 
 
+def agreed_pair() -> tuple[StartSync, StartSync, float]:
+    """Two robots that have agreed on a start instant and not reached it; the time."""
+    a, b = (StartSync(r, ["R1", "R2"], DIGEST) for r in ("R1", "R2"))
+    t = 0.0
+    while a.phase != SyncPhase.AGREED or b.phase != SyncPhase.AGREED:
+        for sender, receiver in ((a, b), (b, a)):
+            msg = sender.poll(t)
+            if msg is not None:
+                receiver.on_message(t + 0.001, msg)
+        t = round(t + 0.1, 9)
+    assert a.start_s is not None and t < a.start_s - 1.0
+    return a, b, t
+
+
+def test_an_agreed_robot_starts_on_a_message_at_the_start_instant_and_hears_refusals():
+    a, _, t = agreed_pair()
+    start = a.start_s
+    a.on_message(start - 0.01, SyncMessage("R2", start - 0.02, DIGEST))
+    assert a.phase == SyncPhase.AGREED
+    a.on_message(start, SyncMessage("R2", start - 0.01, DIGEST))  # no poll needed
+    assert a.phase == SyncPhase.STARTED
+    a, _, t = agreed_pair()
+    a.on_message(t, SyncMessage("R2", t, DIGEST, (), None, "R2 refuses to start: stopped"))
+    assert a.phase == SyncPhase.REFUSED and a.refusal == "R2 refuses to start: stopped"
+
+
 def test_messages_from_ourselves_and_strangers_are_ignored():
     sync = StartSync("R1", ["R1", "R2"], DIGEST)
     sync.on_message(0.0, SyncMessage("R1", 0.0, OTHER_DIGEST))
