@@ -117,9 +117,12 @@ class SyncMessage:
         takes no part in comparisons), so that every recipient finds its echo at once."""
         index = self._echo_index
         if index is None:
-            index = {}
-            for echo in self.echoes:
-                index[echo.role] = (*index.get(echo.role, ()), echo)
+            echoes = self.echoes
+            index = {echo.role: (echo,) for echo in echoes}
+            if len(index) != len(echoes):  # a role echoed more than once: all, in order
+                index = {}
+                for echo in echoes:
+                    index[echo.role] = (*index.get(echo.role, ()), echo)
             object.__setattr__(self, "_echo_index", index)
         return index.get(role, ())
 
