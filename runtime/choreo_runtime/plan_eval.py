@@ -18,6 +18,10 @@ the offset curve at d, whose arc length is Φ_d(s) = s − d·θ(s) up to a cons
 Φ_d(σ) = Φ_d(λ) − Δs. Robots of one column therefore keep their written gap in every turn.
 Version 1 used σ = λ − Δs (the Frenet rule), which squeezes a column on the inner side of a
 turn by (1 − κd).
+
+A leader's scalar evaluations that every robot of its formation asks for alike at one plan
+time (its arc length, its heading at λ − anchor, a row's path point) are remembered by
+argument (`Recalled`): bit for bit what evaluating afresh gives.
 """
 
 from __future__ import annotations

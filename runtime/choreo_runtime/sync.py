@@ -195,8 +195,10 @@ class StartSync:
     A message costs the same however many robots there are (a fleet of N delivers N − 1 of
     them to each robot every period): what decides the course — how many robots hold each
     digest and protocol, whose clocks are in violation, who has given enough samples — is
-    kept up to date as messages arrive, and the texts of a refusal are made only when asked
-    for while there is one.
+    kept up to date as messages arrive, the state machine is advanced only by a message that
+    changed one of them (or that arrives once the agreed instant has come), a message's own
+    fields are checked by its first recipient only (it is one immutable object for all), and
+    the texts of a refusal are made only when asked for while there is one.
     """
 
     def __init__(
