@@ -105,6 +105,10 @@ class SyncMessage:
     _echo_index: ClassVar[Optional[Dict[str, Tuple[Echo, ...]]]] = None
     """`echoes_of`'s index, set on the instance at its first call (a class variable: not a
     field of the message)."""
+    _checked_sent_s: ClassVar[Optional[float]] = None
+    """`sent_at_s` as `StartSync.on_message` checked it, together with `protocol`; set on the
+    instance by the first recipient that checked them, so that the others need not (the
+    message is immutable: what was valid for one recipient is valid for all)."""
 
     def echoes_of(self, role: str) -> Tuple[Echo, ...]:
         """The echoes of `role`'s messages, in order (one, from a well-formed sender). A
@@ -113,9 +117,12 @@ class SyncMessage:
         takes no part in comparisons), so that every recipient finds its echo at once."""
         index = self._echo_index
         if index is None:
-            index = {}
-            for echo in self.echoes:
-                index[echo.role] = (*index.get(echo.role, ()), echo)
+            echoes = self.echoes
+            index = {echo.role: (echo,) for echo in echoes}
+            if len(index) != len(echoes):  # a role echoed more than once: all, in order
+                index = {}
+                for echo in echoes:
+                    index[echo.role] = (*index.get(echo.role, ()), echo)
             object.__setattr__(self, "_echo_index", index)
         return index.get(role, ())
 
@@ -188,8 +195,10 @@ class StartSync:
     A message costs the same however many robots there are (a fleet of N delivers N − 1 of
     them to each robot every period): what decides the course — how many robots hold each
     digest and protocol, whose clocks are in violation, who has given enough samples — is
-    kept up to date as messages arrive, and the texts of a refusal are made only when asked
-    for while there is one.
+    kept up to date as messages arrive, the state machine is advanced only by a message that
+    changed one of them (or that arrives once the agreed instant has come), a message's own
+    fields are checked by its first recipient only (it is one immutable object for all), and
+    the texts of a refusal are made only when asked for while there is one.
     """
 
     def __init__(
@@ -206,13 +215,17 @@ class StartSync:
         self.role = role
         self.roles = tuple(roles)
         self.peers = tuple(r for r in self.roles if r != role)
+        self._peer_set = frozenset(self.peers)
         self.digest = digest
         self.config = config or SyncConfig()
         self.phase = SyncPhase.NETWORK_TEST
         self.proposal_s: Optional[float] = None
         self.start_s: Optional[float] = None
         self.unknown_senders: List[str] = []
-        self._last_from: Dict[str, Tuple[float, float]] = {}  # peer -> (its sent_at, arrival)
+        self._last_from: Dict[str, Echo] = {}
+        """peer → the echo of its latest message (its sent_at, our arrival time), for our
+        next broadcast; echoed in `_echo_order`."""
+        self._echo_order = tuple(sorted(self.peers))
         self._digests: Dict[str, str] = {}
         self._protocols: Dict[str, int] = {}
         self._proposals: Dict[str, float] = {}
@@ -250,60 +263,82 @@ class StartSync:
         sender = msg.sender
         if sender == self.role:
             return
-        if sender not in self.peers:
+        if sender not in self._peer_set:
             if sender not in self.unknown_senders:
                 self.unknown_senders.append(sender)
             return
-        sent = check_time("sync message sent_at_s", msg.sent_at_s)
         protocol = msg.protocol
-        if not is_protocol_version(protocol):
-            raise RuntimeInputError(
-                "sync message protocol must be a version number >= 1, got {!r}".format(protocol)
-            )
+        sent = msg._checked_sent_s
+        if sent is None:
+            sent = check_time("sync message sent_at_s", msg.sent_at_s)
+            if not is_protocol_version(protocol):
+                raise RuntimeInputError(
+                    "sync message protocol must be a version number >= 1, got {!r}".format(protocol)
+                )
+            object.__setattr__(msg, "_checked_sent_s", sent)
         previous = self._last_from.get(sender)
-        if previous is None or sent > previous[0]:
-            self._last_from[sender] = (sent, t_s)  # echoed in our next broadcast
+        if previous is None or sent > previous.sent_at_s:
+            self._last_from[sender] = Echo(sender, sent, t_s)  # echoed in our next broadcast
         if msg.started:
             self._peers_started.add(sender)
         if self.phase == SyncPhase.STARTED:
             return  # our echoes still help the others; nothing else can change our course
+        # Whether this message changed what decides the course (`_advance`): every change
+        # is followed by an `_advance` (here, or in `poll` for its hold), so until the next
+        # one `_advance` would do again what it did last time — nothing — but start once
+        # the agreed instant has come.
+        changed = False
         old_digest = self._digests.get(sender)
         if old_digest != msg.digest:
             self._digests[sender] = msg.digest
             _recount(self._digest_counts, old_digest, msg.digest)
-            self._verdict_stale = True
+            self._verdict_stale = changed = True
         old_protocol = self._protocols.get(sender)
         if old_protocol != protocol:
             self._protocols[sender] = protocol
             _recount(self._protocol_counts, old_protocol, protocol)
-            self._verdict_stale = True
+            self._verdict_stale = changed = True
         if msg.proposal_s is not None and sender not in self._proposals:
             self._proposals[sender] = check_time("sync proposal", msg.proposal_s)
+            changed = True
         if msg.refusal:
             self._peer_refusals[sender] = msg.refusal
+            changed = True
         for echo in msg.echoes_of(self.role):
-            self._clock_sample(sender, echo.sent_at_s, echo.received_at_s, sent, t_s)
-        self._advance(t_s)
+            if self._clock_sample(sender, echo.sent_at_s, echo.received_at_s, sent, t_s):
+                changed = True
+        if changed or (
+            self.phase == SyncPhase.AGREED and self.start_s is not None and t_s >= self.start_s
+        ):
+            self._advance(t_s)
 
-    def _clock_sample(self, peer: str, t1: float, t2: float, t3: float, t4: float) -> None:
+    def _clock_sample(self, peer: str, t1: float, t2: float, t3: float, t4: float) -> bool:
+        """Take a clock sample; whether it changed what decides the course: the peers with
+        enough samples, or those whose clocks are in violation."""
         round_trip = (t4 - t1) - (t3 - t2)
         isfinite = math.isfinite
         if not (isfinite(t1) and isfinite(t2) and isfinite(t3)) or round_trip < -1e-6:
-            return  # not a reply to anything we sent: ignore rather than trust
+            return False  # not a reply to anything we sent: ignore rather than trust
         offset = 0.5 * ((t2 - t1) + (t3 - t4))
         samples = self._samples[peer] = self._samples.get(peer, 0) + 1
+        changed = False
         if samples == self.config.min_clock_samples:
             self._sampled_enough += 1
+            changed = True
         best = self._best.get(peer)
         if best is None or round_trip < best[0]:
             uncertain = max(round_trip, 0.0)
             self._best[peer] = (uncertain, offset)
             # `_clock_problem`'s test, on the same numbers as its `clock_estimate`
-            if abs(offset) - 0.5 * uncertain > self.config.clock_tolerance_s:
-                self._clock_bad.add(peer)
-            else:
-                self._clock_bad.discard(peer)
+            bad = abs(offset) - 0.5 * uncertain > self.config.clock_tolerance_s
+            if bad != (peer in self._clock_bad):
+                if bad:
+                    self._clock_bad.add(peer)
+                else:
+                    self._clock_bad.discard(peer)
+                changed = True
             self._verdict_stale = True
+        return changed
 
     def refuse(self, reason: str) -> None:
         """Refuse to start for a reason of our own (off the start slot, in error, stopped by
@@ -327,9 +362,8 @@ class StartSync:
         if last is not None and t_s - last < 0.9 * self.config.period_s:
             return None
         self._last_broadcast_s = t_s
-        echoes = tuple(
-            Echo(peer, sent, arrival) for peer, (sent, arrival) in sorted(self._last_from.items())
-        )
+        last_from = self._last_from
+        echoes = tuple([last_from[peer] for peer in self._echo_order if peer in last_from])
         return SyncMessage(
             self.role,
             t_s,

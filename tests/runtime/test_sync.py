@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import heapq
+import math
 import random
 from dataclasses import dataclass, field
 
@@ -246,6 +247,31 @@ def test_a_message_with_no_protocol_version_is_refused_as_input():
     assert sync.refusal is None
 
 
+def test_one_message_is_checked_once_for_all_recipients_and_refused_by_each_if_bad():
+    r1, r3 = (StartSync(r, ["R1", "R2", "R3"], DIGEST) for r in ("R1", "R3"))
+    good = SyncMessage("R2", 1, DIGEST)
+    r1.on_message(1.01, good)
+    assert good._checked_sent_s == 1.0  # remembered by the first recipient, as a float
+    assert good == dataclasses.replace(good)  # not a field: no part of the message's value
+    r3.on_message(1.02, good)
+    assert [r._last_from["R2"] for r in (r1, r3)] == [Echo("R2", 1.0, 1.01), Echo("R2", 1.0, 1.02)]
+    bad = SyncMessage("R2", math.inf, DIGEST)
+    for sync in (r1, r3):
+        with pytest.raises(RuntimeInputError, match="sent_at_s"):
+            sync.on_message(1.1, bad)
+        assert sync._last_from["R2"].sent_at_s == 1.0
+
+
+def test_echoes_are_broadcast_in_the_order_of_the_senders_names():
+    roles = ["R1", "R2", "R10", "B"]
+    sync = StartSync("R1", roles, DIGEST)
+    for k, sender in enumerate(["R10", "B", "R2"]):
+        sync.on_message(0.5 + k, SyncMessage(sender, 0.1 * k, DIGEST))
+    message = sync.poll(5.0)
+    assert message is not None
+    assert message.echoes == (Echo("B", 0.1, 1.5), Echo("R10", 0.0, 0.5), Echo("R2", 0.2, 2.5))
+
+
 @settings(max_examples=20, deadline=None)
 @given(
     n=st.integers(3, 4),
@@ -311,6 +337,32 @@ def test_a_refusal_is_passed_on_with_its_reason():
     )
     assert sync.phase == SyncPhase.REFUSED
     assert "R2 is 0.42 m from its start slot" in sync.refusal
+
+
+def agreed_pair() -> tuple[StartSync, StartSync, float]:
+    """Two robots that have agreed on a start instant and not reached it; the time."""
+    a, b = (StartSync(r, ["R1", "R2"], DIGEST) for r in ("R1", "R2"))
+    t = 0.0
+    while a.phase != SyncPhase.AGREED or b.phase != SyncPhase.AGREED:
+        for sender, receiver in ((a, b), (b, a)):
+            msg = sender.poll(t)
+            if msg is not None:
+                receiver.on_message(t + 0.001, msg)
+        t = round(t + 0.1, 9)
+    assert a.start_s is not None and t < a.start_s - 1.0
+    return a, b, t
+
+
+def test_an_agreed_robot_starts_on_a_message_at_the_start_instant_and_hears_refusals():
+    a, _, t = agreed_pair()
+    start = a.start_s
+    a.on_message(start - 0.01, SyncMessage("R2", start - 0.02, DIGEST))
+    assert a.phase == SyncPhase.AGREED
+    a.on_message(start, SyncMessage("R2", start - 0.01, DIGEST))  # no poll needed
+    assert a.phase == SyncPhase.STARTED
+    a, _, t = agreed_pair()
+    a.on_message(t, SyncMessage("R2", t, DIGEST, (), None, "R2 refuses to start: stopped"))
+    assert a.phase == SyncPhase.REFUSED and a.refusal == "R2 refuses to start: stopped"
 
 
 def test_messages_from_ourselves_and_strangers_are_ignored():
