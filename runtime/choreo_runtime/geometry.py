@@ -209,27 +209,34 @@ class PoseHistory:
             wrap_angle(p0[2] + f * dth),
         )
 
-    def nearest(self, t_s: float) -> Optional[Tuple[float, Pose, Optional[float]]]:
-        """(stamp, pose, rate) of the sample nearest to `t_s`, or None when empty. `rate`
-        (None with a single sample) is how fast the footprint moved around that sample: the
-        larger over the two sample intervals next to it of (distance + radius × turn) / time,
-        for the radius `rate_radius_m` — multiply by a time to bound how far any point of a
-        body of that radius moved."""
+    def nearest(self, t_s: float) -> Optional[Tuple[float, Pose, int]]:
+        """(stamp, pose, index) of the sample nearest to `t_s`, or None when empty; `rate`
+        tells how fast it moved around the sample `index` (asked separately: a caller that
+        discards the sample saves the arithmetic)."""
         times = self._times
         if not times:
             return None
         i = bisect.bisect_left(times, t_s)
         if i == len(times) or (i > 0 and t_s - times[i - 1] <= times[i] - t_s):
             i -= 1
+        return times[i], self._poses[i], i
+
+    def rate(self, index: int) -> Optional[float]:
+        """How fast the footprint moved around the sample `index` (from `nearest`, before
+        the next `add`), None with a single sample: the larger over the two sample intervals
+        next to it of (distance + radius × turn) / time, for the radius `rate_radius_m` —
+        multiply by a time to bound how far any point of a body of that radius moved."""
+        times = self._times
+        poses = self._poses
         rate: Optional[float] = None
-        for j in (i - 1, i):
+        for j in (index - 1, index):
             if j >= 0 and j + 1 < len(times):
-                a, b = self._poses[j], self._poses[j + 1]
+                a, b = poses[j], poses[j + 1]
                 moved = math.hypot(b[0] - a[0], b[1] - a[1])
                 turn = abs(wrap_angle(b[2] - a[2]))
                 r = (moved + self.rate_radius_m * turn) / (times[j + 1] - times[j])
                 rate = r if rate is None else max(rate, r)
-        return times[i], self._poses[i], rate
+        return rate
 
     def speed(self, t_s: float, window_s: float = 0.2) -> Optional[float]:
         """Signed forward speed (m/s) over the `window_s` before `t_s`, from the poses; None if

@@ -693,7 +693,7 @@ class RobotRuntime:
             nearest = history.nearest(stamp + offset)
             if nearest is None:
                 continue
-            t_b, plan_pose, rate = nearest
+            t_b, plan_pose, sample = nearest
             dt = abs(stamp + offset - t_b) + clock_error
             if dt > timeout:
                 continue
@@ -707,6 +707,7 @@ class RobotRuntime:
                         closing = SLEEP_FACTOR * (self._mate_v_max[role] + self.spec.v_max_m_s)
                         asleep[role] = (stamp, stamp + gap / closing, anchor)
                     continue
+            rate = history.rate(sample)
             speed = top if rate is None else min(top, rate + accel * dt)
             pose = compose(anchor, plan_pose)
             out.append(TeammateFootprint(role, pose, length_m, width_m, speed * dt, state.on_plan))

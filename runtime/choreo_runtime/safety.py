@@ -417,10 +417,22 @@ class _Lanes:
         return arc
 
 
-def _extremes(along: NDArray[Any]) -> Tuple[float, float]:
-    """(smallest position ≥ 0, largest < 0) of `along`; inf and −inf when there is none."""
-    front = along[along >= 0.0]
-    rear = along[along < 0.0]
+def _extremes(
+    along: NDArray[Any],
+    which: Optional[NDArray[Any]] = None,
+    ahead: Optional[NDArray[Any]] = None,
+    behind: Optional[NDArray[Any]] = None,
+) -> Tuple[float, float]:
+    """(smallest position ≥ 0, largest < 0) of `along`, or of those `which` selects (a boolean
+    mask; `ahead` and `behind`: `along` ≥ 0 and < 0, when already known); inf and −inf when
+    there is none."""
+    if which is None:
+        front = along[along >= 0.0]
+        rear = along[along < 0.0]
+    else:
+        assert ahead is not None and behind is not None
+        front = along[ahead & which]
+        rear = along[behind & which]
     lo = float(np.minimum.reduce(front)) if len(front) else math.inf
     hi = float(np.maximum.reduce(rear)) if len(rear) else -math.inf
     return lo, hi
@@ -494,20 +506,25 @@ def walking_lane_distances(
         return lane_distances(points_xy, length_m, width_m, side_margin_m, curvature_1_m)
     k = _bounded_curvature(curvature_1_m, wide)
     lanes = _Lanes(points_xy, length_m, width_m, k)
-    in_narrow = lanes.inside(narrow)
-    lo, hi = _extremes(lanes.along(in_narrow))
-    between = lanes.inside(wide)
-    between ^= in_narrow  # the narrow lanes lie within the wide ones
-    ask = between.nonzero()[0]  # np.flatnonzero's, without its Python wrapper
-    if len(ask):
-        along = lanes.along(ask)
-        nearer = (along >= 0.0) & (along < lo)
-        nearer |= (along < 0.0) & (along > hi)
-        if np.count_nonzero(nearer):
-            ask = ask[nearer]
-            along = along[nearer]
-            lo2, hi2 = _extremes(along[walking.of(ask)])
-            lo, hi = min(lo, lo2), max(hi, hi2)
+    # The positions along the lanes of the points in the wide ones only (an arctangent
+    # each), and of those which lie in the narrow ones.
+    in_wide = lanes.inside(wide).nonzero()[0]  # np.flatnonzero's, without its Python wrapper
+    along = lanes.along(in_wide)
+    in_narrow = lanes.inside(narrow)[in_wide]  # the narrow lanes lie within the wide ones
+    ahead = along >= 0.0
+    behind = along < 0.0
+    lo, hi = _extremes(along, in_narrow, ahead, behind)
+    nearer = along < lo
+    nearer &= ahead
+    back = along > hi
+    back &= behind
+    nearer |= back
+    nearer &= ~in_narrow
+    if np.count_nonzero(nearer):
+        walks = np.zeros(len(along), dtype=bool)
+        walks[nearer] = walking.of(in_wide[nearer])
+        lo2, hi2 = _extremes(along, walks, ahead, behind)
+        lo, hi = min(lo, lo2), max(hi, hi2)
     return _bumper_distances(lo, hi, lanes.half)
 
 
