@@ -678,35 +678,39 @@ class RobotRuntime:
         here_plan = None if here is None else relative(anchor, here)
         out = []
         asleep = self._mate_asleep
+        mate_poses = self._mate_poses
+        mate_reach = self._mate_reach
+        clock_estimate = self.sync.clock_estimate
         for role, state in self._teammates.items():
             nap = asleep.get(role)
             if nap is not None and nap[0] <= stamp < nap[1] and nap[2] is anchor:
                 continue
-            history = self._mate_poses.get(role)
+            history = mate_poses.get(role)
             if history is None or state.t_s < oldest:
                 continue
-            estimate = self.sync.clock_estimate(role)
+            estimate = clock_estimate(role)
             if estimate is None:
-                offset, clock_error = 0.0, cfg.sync.clock_tolerance_s
+                at, clock_error = stamp, cfg.sync.clock_tolerance_s
             else:
-                offset, clock_error = estimate.offset_s, estimate.uncertainty_s
-            nearest = history.nearest(stamp + offset)
+                at, clock_error = stamp + estimate.offset_s, estimate.uncertainty_s
+            nearest = history.nearest(at)
             if nearest is None:
                 continue
             t_b, plan_pose, sample = nearest
-            dt = abs(stamp + offset - t_b) + clock_error
+            dt = abs(at - t_b) + clock_error
             if dt > timeout:
                 continue
-            length_m, width_m, far_sq = self._mate_reach[role]
-            top, accel = self._mate_motion[role]
+            length_m, width_m, far_sq = mate_reach[role]
             if here_plan is not None:
                 px, py = plan_pose[0] - here_plan[0], plan_pose[1] - here_plan[1]
-                if px * px + py * py > far_sq:
-                    gap = math.sqrt(px * px + py * py) - math.sqrt(far_sq) - SLEEP_SLACK_M
+                far = px * px + py * py
+                if far > far_sq:
+                    gap = math.sqrt(far) - math.sqrt(far_sq) - SLEEP_SLACK_M
                     if gap > 0.0:
                         closing = SLEEP_FACTOR * (self._mate_v_max[role] + self.spec.v_max_m_s)
                         asleep[role] = (stamp, stamp + gap / closing, anchor)
                     continue
+            top, accel = self._mate_motion[role]
             rate = history.rate(sample)
             speed = top if rate is None else min(top, rate + accel * dt)
             pose = compose(anchor, plan_pose)

@@ -77,6 +77,7 @@ from .geometry import (
     wrap_angle,
 )
 from .layered import LayeredScan
+from .records import record
 
 STOP_SENTENCE = "Obstacle is too close, I have to stop"
 
@@ -171,7 +172,7 @@ class TeammateFootprint(NamedTuple):
     on_plan: bool = True
 
 
-@dataclass(frozen=True)
+@record
 class ObstacleCloud:
     """The obstacle points of one scan: flat x, y (float32, shape (M, 2)) in base_link at the
     scan's stamp, with the robot's world pose at that stamp so they can be shifted later."""
@@ -233,7 +234,7 @@ class SafetyState(NamedTuple):
         return "clear"
 
 
-@dataclass(frozen=True)
+@record
 class ObstacleReport:
     """Result of processing one cloud: the flags and the flattened obstacle cloud shifted to
     the robot's pose at arrival (what the ROS node publishes on /stop_front, /stop_rear and
@@ -320,7 +321,7 @@ def inside_teammates(
         return [], None
     reach = crop_half_size_m * math.sqrt(2.0)
     index: List[int] = []
-    rows: List[Tuple[float, float, float, float]] = []
+    rows: List[float] = []  # per teammate two rows of four, flat (quicker for np.array)
     ax, ay, ath = pose_at_stamp
     ca, sa = math.cos(ath), math.sin(ath)
     for k, mate in enumerate(teammates):
@@ -335,10 +336,10 @@ def inside_teammates(
         c, s = math.cos(tth), math.sin(tth)
         index.append(k)
         # per row: the frame's row, the offset, the half size
-        rows += [(c, s, -(c * tx + s * ty), half_l), (-s, c, s * tx - c * ty, half_w)]
+        rows.extend((c, s, -(c * tx + s * ty), half_l, -s, c, s * tx - c * ty, half_w))
     if not rows:
         return [], None
-    table = np.array(rows, dtype=points_xy.dtype)
+    table = np.array(rows, dtype=points_xy.dtype).reshape(-1, 4)
     uv = table[:, :2] @ points_xy.T  # (2K, M)
     uv += table[:, 2:3]
     np.abs(uv, out=uv)
