@@ -666,9 +666,11 @@ class RobotRuntime:
         looked at again for a while: its centre found `gap` farther than that reach (less
         `SLEEP_SLACK_M`), it is left out of the scans of the next gap / (`SLEEP_FACTOR` ×
         (its top speed + ours)) seconds, less than both robots need to close the gap. So the
-        work per scan grows with the teammates near the robot, not with the fleet. A robot
-        whose poses jump farther than its top speed allows may thus be left out where the
-        full test would have placed it: then its points stay obstacles — the safe side."""
+        work per scan grows with the teammates near the robot, not with the fleet (and the
+        speed around a broadcast, `PoseHistory.rate`, is only worked out for a teammate
+        placed). A robot whose poses jump farther than its top speed allows may thus be left
+        out where the full test would have placed it: then its points stay obstacles — the
+        safe side."""
         if self.anchor is None or not self._teammates:
             return []
         anchor = self.anchor
