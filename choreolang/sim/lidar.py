@@ -351,6 +351,8 @@ class SegmentTables:
     """(R, S): segment s is not robot r's own body."""
     two_sided: NDArray[np.bool_]
     """(1, S): seen from both sides."""
+    facing: FloatArray
+    """(S,) `Segments.facing` as floats (1 for the two-sided: multiplying by it is exact)."""
     height_class: IntArray
     """(S,) index of each segment's height among the classes."""
 
@@ -360,6 +362,7 @@ class SegmentTables:
         return SegmentTables(
             segments.owner[None, :] != np.arange(n_robots)[:, None],
             (segments.facing == 0)[None, :],
+            np.where(segments.facing == 0, 1.0, segments.facing.astype(float)),
             np.searchsorted(-classes_m, -segments.height_m),
         )
 
@@ -376,6 +379,12 @@ def cast(
     Segments owned by robot r are invisible to robot r. `classes_m` (tallest first) must hold
     every height of the segments; by default it is worked out from them. `tables`: the
     segments' `SegmentTables` for these robots and classes, if known.
+
+    The work is a few large array operations: over robots × segments (which pairs can be
+    seen), over the pairs seen (which rays each one subtends), and over (pair, ray) entries
+    (where each ray meets its segment). Arrays of points are stored coordinate by coordinate
+    ((2, ...): x row, y row), so that every row a transcendental function reads or writes is
+    contiguous, as numpy's fastest loops require.
     """
     poses = np.asarray(poses, dtype=float).reshape(-1, 3)
     n_robots = len(poses)
@@ -384,56 +393,77 @@ def cast(
     n_classes = len(heights)
     if n_robots == 0 or len(segments) == 0:
         return Scan(poses, np.full((n_robots, n_rays, n_classes), np.inf), heights, config)
+    if tables is None:
+        tables = SegmentTables.of(segments, n_robots, heights)
     delta = 2.0 * math.pi / n_rays
     edge = segments.end - segments.start  # (S, 2)
-    edge_sq = edge[:, 0] * edge[:, 0] + edge[:, 1] * edge[:, 1]
+    ex, ey = edge[:, 0], edge[:, 1]
+    edge_sq = ex * ex + ey * ey
     edge_sq[edge_sq == 0.0] = np.inf  # a point-like segment hides nothing
     qx = segments.start[None, :, 0] - poses[:, 0:1]  # (R, S)
     qy = segments.start[None, :, 1] - poses[:, 1:2]
     # Cull the robot's own body and segments out of range (nearest point farther).
-    along = np.minimum(np.maximum(-(qx * edge[:, 0] + qy * edge[:, 1]) / edge_sq, 0.0), 1.0)
-    cx = qx + along * edge[:, 0]
-    cy = qy + along * edge[:, 1]
+    along = np.minimum(np.maximum(-(qx * ex + qy * ey) / edge_sq, 0.0), 1.0)
+    cx = qx + along * ex
+    cy = qy + along * ey
     keep = cx * cx + cy * cy <= config.range_max_m**2
-    if tables is None:
-        tables = SegmentTables.of(segments, n_robots, heights)
     keep &= tables.not_own
     # Back faces: the robot on the inner side of a solid body's edge (cross(e, robot − a)).
-    side = qx * edge[:, 1] - qy * edge[:, 0]
-    keep &= tables.two_sided | (segments.facing[None, :] * side > 0.0)
+    side = qx * ey - qy * ex
+    side *= tables.facing
+    keep &= tables.two_sided | (side > 0.0)
     keep &= np.isfinite(edge_sq)[None, :]
     r_idx, s_idx = np.nonzero(keep)
-    if len(r_idx) == 0:
+    n_pairs = len(r_idx)
+    if n_pairs == 0:
         return Scan(poses, np.full((n_robots, n_rays, n_classes), np.inf), heights, config)
-    ax, ay = qx[r_idx, s_idx], qy[r_idx, s_idx]
-    ex, ey = edge[s_idx, 0], edge[s_idx, 1]
+    # Per pair (robot, segment seen): a = the segment's start relative to the robot, e = its
+    # edge, and cross(a, e), that gives t; each a contiguous array (as numpy's fastest
+    # arctan2 reads them), the rows of `columns`.
+    columns = np.empty((5, n_pairs))
+    ax, ay, pex, pey, cross = columns
+    np.take(qx.reshape(-1), r_idx * len(segments) + s_idx, out=ax)
+    np.take(qy.reshape(-1), r_idx * len(segments) + s_idx, out=ay)
+    np.take(ex, s_idx, out=pex)
+    np.take(ey, s_idx, out=pey)
+    np.multiply(ax, pey, out=cross)
+    cross -= ay * pex
     angle_a = np.arctan2(ay, ax)
-    angle_b = np.arctan2(ay + ey, ax + ex)
+    angle_b = np.arctan2(ay + pey, ax + pex)
     span = (angle_b - angle_a + math.pi) % (2.0 * math.pi) - math.pi
-    heading = poses[r_idx, 2]
     # The rays inside the angle the segment subtends: [first, first + count).
-    rel = (np.where(span >= 0.0, angle_a, angle_b) - heading) % (2.0 * math.pi)
+    rel = (np.where(span >= 0.0, angle_a, angle_b) - poses[r_idx, 2]) % (2.0 * math.pi)
     width = np.abs(span)
     first = np.ceil(rel / delta - 1e-9).astype(np.int64)
     count = np.floor((rel + width) / delta + 1e-9).astype(np.int64) - first + 1
     np.minimum(np.maximum(count, 0, out=count), n_rays, out=count)
     # A segment through the robot's own position subtends half the sky either way: all rays.
     through = width > math.pi - 1e-9
-    if through.any():
-        first[through] = 0
-        count[through] = n_rays
-    # Every robot's ray directions once (R · N), not once per ray and segment.
+    first[through] = 0
+    count[through] = n_rays
+    # Every robot's ray directions, twice over: row r · 2N + k is ray k mod N of robot r, so
+    # that the rays first … first + count − 1 (below 2N) of a pair are consecutive rows.
     phi = poses[:, 2:3] + _ray_offsets(n_rays)
-    dir_x, dir_y = np.cos(phi).reshape(-1), np.sin(phi).reshape(-1)
-    # One entry per (pair, ray): the ray (its index among all robots' R · N), and the pair's
-    # segment — edge, start relative to the robot, and the cross product that gives t.
-    ray = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count - first, count)
-    ray %= n_rays
-    flat = ray + np.repeat(r_idx * n_rays, count)
-    cross = np.repeat(ax * ey - ay * ex, count)
-    ex, ey = np.repeat(ex, count), np.repeat(ey, count)
-    ax, ay = np.repeat(ax, count), np.repeat(ay, count)
-    dx, dy = dir_x[flat], dir_y[flat]
+    once = np.stack([np.cos(phi), np.sin(phi)], axis=-1)  # (R, N, 2)
+    directions = np.concatenate([once, once], axis=1).reshape(-1, 2)
+    # One entry per (pair, ray): entry k, of the pair whose entries begin at k0, is the ray
+    # in row k + (r · 2N + first − k0) of the directions, and its nearest hit is kept under
+    # key (that row) · H + the segment's height class.
+    ends = np.cumsum(count)
+    offsets = np.empty((n_pairs, 2), np.int64)
+    row, key = offsets[:, 0], offsets[:, 1]
+    np.multiply(r_idx, 2 * n_rays, out=row)
+    row += first
+    row += count
+    row -= ends
+    np.multiply(row, n_classes, out=key)
+    key += tables.height_class[s_idx]
+    n_entries = int(ends[-1])
+    row, key = np.repeat(offsets, count, axis=0).T
+    row += np.arange(n_entries)
+    key += np.arange(0, n_entries * n_classes, n_classes)
+    ax, ay, ex, ey, cross = np.repeat(columns.T, count, axis=0).T
+    dx, dy = np.take(directions, row, axis=0).T
     denom = dx * ey - dy * ex
     parallel = np.abs(denom) < 1e-12
     denom[parallel] = 1.0
@@ -444,9 +474,11 @@ def cast(
     valid &= u <= 1.0 + 1e-9
     valid &= t > config.range_min_m
     valid &= t <= config.range_max_m
-    key = flat * n_classes
-    if n_classes > 1:
-        key += np.repeat(tables.height_class[s_idx], count)
-    ranges = np.full((n_robots, n_rays, n_classes), np.inf)
-    np.minimum.at(ranges.reshape(-1), key[valid], t[valid])
+    # The nearest hit per ray (of the 2N rows) and class. Every t kept is positive
+    # (t > range_min_m ≥ 0), and positive floats (inf too) are ordered as their bits read as
+    # integers: the minimum of the bits is that of the floats, and numpy's integer
+    # `minimum.at` is many times faster than its float one.
+    twice = np.full((n_robots, 2 * n_rays, n_classes), np.inf)
+    np.minimum.at(twice.reshape(-1).view(np.int64), key[valid], t[valid].view(np.int64))
+    ranges = np.minimum(twice[:, :n_rays], twice[:, n_rays:])
     return Scan(poses, ranges, heights, config)
