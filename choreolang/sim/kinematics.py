@@ -17,6 +17,7 @@ contact check asks only where two bodies come close).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -53,7 +54,7 @@ def _arc_displacement(
     """World displacement of exact arcs of length ds turning by dth from heading theta."""
     small = np.abs(dth) < 1e-9
     # sin(x)/x and (1 − cos x)/x, continued smoothly to x = 0 (the straight line).
-    if small.any():
+    if np.count_nonzero(small):  # (cheaper than small.any())
         safe = np.where(small, 1.0, dth)
         sinc = np.where(small, 1.0 - dth * dth / 6.0, np.sin(safe) / safe)
         cosc = np.where(small, 0.5 * dth, (1.0 - np.cos(safe)) / safe)
@@ -63,6 +64,18 @@ def _arc_displacement(
     along, across = ds * sinc, ds * cosc
     c, s = np.cos(theta), np.sin(theta)
     return c * along - s * across, s * along + c * across
+
+
+@functools.lru_cache(maxsize=8)
+def _lag_decay(period_s: float, substeps: int, tau: float) -> tuple[FloatArray, float]:
+    """What the first-order lag's closed form needs, the same every period: (1, K, 1) the mean
+    of e^(−t/τ) over each of the K sub-steps, and e^(−T/τ) at the period's end."""
+    h = period_s / substeps
+    decay = np.exp(-np.arange(substeps + 1) * h / tau)  # (K + 1,)
+    mean_decay = tau * (decay[:-1] - decay[1:]) / h  # (K,)
+    shaped = mean_decay[None, :, None]
+    shaped.flags.writeable = False
+    return shaped, float(decay[-1])
 
 
 def _wrap(theta: FloatArray) -> FloatArray:
@@ -159,7 +172,7 @@ class Kinematics:
     def advance(self, commands: Any, period_s: float, substeps: int) -> Motion:
         """Execute `commands` (R, 2) of (v, ω) over `period_s`, in `substeps` sub-steps."""
         u = np.asarray(commands, dtype=float).reshape(self.count, 2)
-        if not np.isfinite(u).all():
+        if np.count_nonzero(np.isfinite(u)) < u.size:  # (cheaper than .all())
             raise ValueError("velocity commands must be finite")
         cfg = self.config
         start = self.poses
@@ -183,13 +196,11 @@ class Kinematics:
             sub_velocities = executed[:, None, :]
         else:
             h = period_s / substeps
-            tau = cfg.lag_s
             x0 = self.velocities
-            decay = np.exp(-np.arange(substeps + 1) * h / tau)  # (K + 1,)
             # Mean of u + (x0 − u)·e^(−t/τ) over each sub-step.
-            mean_decay = tau * (decay[:-1] - decay[1:]) / h  # (K,)
-            mean = u[:, None, :] + (x0 - u)[:, None, :] * mean_decay[None, :, None]
-            self.velocities = u + (x0 - u) * decay[-1]
+            mean_decay, decay_end = _lag_decay(period_s, substeps, cfg.lag_s)
+            mean = u[:, None, :] + (x0 - u)[:, None, :] * mean_decay
+            self.velocities = u + (x0 - u) * decay_end
             if noise is not None:
                 mean = mean + noise[:, None, :]
             v, w = mean[:, :, 0], mean[:, :, 1]

@@ -280,11 +280,12 @@ class Scan:
             return [LayeredScan(none, np.empty(0, np.float32), []) for _ in range(n_robots)]
         # Nearest surface at least as tall as each class: cumulative minimum from the tallest
         # (class by class: `np.minimum.accumulate` along so short an axis is slow).
-        accumulated = self.ranges.copy()
+        # Rounded to float32 first: rounding keeps the order, so the minimum of the rounded
+        # ranges is the rounded minimum.
+        nearest = self.ranges.astype(np.float32)
         for h in range(1, n_classes):
-            np.minimum(accumulated[..., h - 1], accumulated[..., h], out=accumulated[..., h])
-        nearest = accumulated.astype(np.float32)
-        nearest[np.isinf(nearest)] = np.nan
+            np.minimum(nearest[..., h - 1], nearest[..., h], out=nearest[..., h])
+        np.putmask(nearest, np.isinf(nearest), np.nan)  # (far cheaper than nearest[mask] = …)
         z32, taller = _layers(tuple(self.heights_m.tolist()), self.config.layer_step_m)
         cos_t, sin_t = _ray_directions(n_rays)
         points = np.empty((n_robots, n_rays, n_classes, 2), np.float32)
@@ -351,8 +352,6 @@ class SegmentTables:
     """(R, S): segment s is not robot r's own body."""
     two_sided: NDArray[np.bool_]
     """(1, S): seen from both sides."""
-    facing: FloatArray
-    """(S,) `Segments.facing` as floats (1 for the two-sided: multiplying by it is exact)."""
     height_class: IntArray
     """(S,) index of each segment's height among the classes."""
 
@@ -362,7 +361,6 @@ class SegmentTables:
         return SegmentTables(
             segments.owner[None, :] != np.arange(n_robots)[:, None],
             (segments.facing == 0)[None, :],
-            np.where(segments.facing == 0, 1.0, segments.facing.astype(float)),
             np.searchsorted(-classes_m, -segments.height_m),
         )
 
@@ -379,12 +377,6 @@ def cast(
     Segments owned by robot r are invisible to robot r. `classes_m` (tallest first) must hold
     every height of the segments; by default it is worked out from them. `tables`: the
     segments' `SegmentTables` for these robots and classes, if known.
-
-    The work is a few large array operations: over robots × segments (which pairs can be
-    seen), over the pairs seen (which rays each one subtends), and over (pair, ray) entries
-    (where each ray meets its segment). Arrays of points are stored coordinate by coordinate
-    ((2, ...): x row, y row), so that every row a transcendental function reads or writes is
-    contiguous, as numpy's fastest loops require.
     """
     poses = np.asarray(poses, dtype=float).reshape(-1, 3)
     n_robots = len(poses)
@@ -393,46 +385,35 @@ def cast(
     n_classes = len(heights)
     if n_robots == 0 or len(segments) == 0:
         return Scan(poses, np.full((n_robots, n_rays, n_classes), np.inf), heights, config)
-    if tables is None:
-        tables = SegmentTables.of(segments, n_robots, heights)
     delta = 2.0 * math.pi / n_rays
     edge = segments.end - segments.start  # (S, 2)
-    ex, ey = edge[:, 0], edge[:, 1]
-    edge_sq = ex * ex + ey * ey
+    edge_sq = edge[:, 0] * edge[:, 0] + edge[:, 1] * edge[:, 1]
     edge_sq[edge_sq == 0.0] = np.inf  # a point-like segment hides nothing
     qx = segments.start[None, :, 0] - poses[:, 0:1]  # (R, S)
     qy = segments.start[None, :, 1] - poses[:, 1:2]
     # Cull the robot's own body and segments out of range (nearest point farther).
-    along = np.minimum(np.maximum(-(qx * ex + qy * ey) / edge_sq, 0.0), 1.0)
-    cx = qx + along * ex
-    cy = qy + along * ey
+    along = np.minimum(np.maximum(-(qx * edge[:, 0] + qy * edge[:, 1]) / edge_sq, 0.0), 1.0)
+    cx = qx + along * edge[:, 0]
+    cy = qy + along * edge[:, 1]
     keep = cx * cx + cy * cy <= config.range_max_m**2
+    if tables is None:
+        tables = SegmentTables.of(segments, n_robots, heights)
     keep &= tables.not_own
     # Back faces: the robot on the inner side of a solid body's edge (cross(e, robot − a)).
-    side = qx * ey - qy * ex
-    side *= tables.facing
-    keep &= tables.two_sided | (side > 0.0)
+    side = qx * edge[:, 1] - qy * edge[:, 0]
+    keep &= tables.two_sided | (segments.facing[None, :] * side > 0.0)
     keep &= np.isfinite(edge_sq)[None, :]
-    r_idx, s_idx = np.nonzero(keep)
-    n_pairs = len(r_idx)
-    if n_pairs == 0:
+    r_idx, s_idx = keep.nonzero()  # (array methods: numpy's functions cost a call more)
+    if len(r_idx) == 0:
         return Scan(poses, np.full((n_robots, n_rays, n_classes), np.inf), heights, config)
-    # Per pair (robot, segment seen): a = the segment's start relative to the robot, e = its
-    # edge, and cross(a, e), that gives t; each a contiguous array (as numpy's fastest
-    # arctan2 reads them), the rows of `columns`.
-    columns = np.empty((5, n_pairs))
-    ax, ay, pex, pey, cross = columns
-    np.take(qx.reshape(-1), r_idx * len(segments) + s_idx, out=ax)
-    np.take(qy.reshape(-1), r_idx * len(segments) + s_idx, out=ay)
-    np.take(ex, s_idx, out=pex)
-    np.take(ey, s_idx, out=pey)
-    np.multiply(ax, pey, out=cross)
-    cross -= ay * pex
+    ax, ay = qx[r_idx, s_idx], qy[r_idx, s_idx]
+    ex, ey = edge[s_idx, 0], edge[s_idx, 1]
     angle_a = np.arctan2(ay, ax)
-    angle_b = np.arctan2(ay + pey, ax + pex)
+    angle_b = np.arctan2(ay + ey, ax + ex)
     span = (angle_b - angle_a + math.pi) % (2.0 * math.pi) - math.pi
+    heading = poses[r_idx, 2]
     # The rays inside the angle the segment subtends: [first, first + count).
-    rel = (np.where(span >= 0.0, angle_a, angle_b) - poses[r_idx, 2]) % (2.0 * math.pi)
+    rel = (np.where(span >= 0.0, angle_a, angle_b) - heading) % (2.0 * math.pi)
     width = np.abs(span)
     first = np.ceil(rel / delta - 1e-9).astype(np.int64)
     count = np.floor((rel + width) / delta + 1e-9).astype(np.int64) - first + 1
@@ -441,44 +422,34 @@ def cast(
     through = width > math.pi - 1e-9
     first[through] = 0
     count[through] = n_rays
-    # Every robot's ray directions, twice over: row r · 2N + k is ray k mod N of robot r, so
-    # that the rays first … first + count − 1 (below 2N) of a pair are consecutive rows.
+    # Every robot's ray directions once (R · N), not once per ray and segment.
     phi = poses[:, 2:3] + _ray_offsets(n_rays)
-    once = np.stack([np.cos(phi), np.sin(phi)], axis=-1)  # (R, N, 2)
-    directions = np.concatenate([once, once], axis=1).reshape(-1, 2)
-    # One entry per (pair, ray): entry k, of the pair whose entries begin at k0, is the ray
-    # in row k + (r · 2N + first − k0) of the directions, and its nearest hit is kept under
-    # key (that row) · H + the segment's height class.
-    ends = np.cumsum(count)
-    offsets = np.empty((n_pairs, 2), np.int64)
-    row, key = offsets[:, 0], offsets[:, 1]
-    np.multiply(r_idx, 2 * n_rays, out=row)
-    row += first
-    row += count
-    row -= ends
-    np.multiply(row, n_classes, out=key)
-    key += tables.height_class[s_idx]
-    n_entries = int(ends[-1])
-    row, key = np.repeat(offsets, count, axis=0).T
-    row += np.arange(n_entries)
-    key += np.arange(0, n_entries * n_classes, n_classes)
-    ax, ay, ex, ey, cross = np.repeat(columns.T, count, axis=0).T
-    dx, dy = np.take(directions, row, axis=0).T
+    dir_x, dir_y = np.cos(phi).reshape(-1), np.sin(phi).reshape(-1)
+    # One entry per (pair, ray): the ray (its index among all robots' R · N), and the pair's
+    # segment — edge, start relative to the robot, and the cross product that gives t.
+    # (first + count − 1 < 2N: the modulo is subtracting N once.)
+    stops = count.cumsum()
+    ray = np.arange(int(stops[-1]))
+    ray -= (stops - count - first).repeat(count)
+    np.subtract(ray, n_rays, out=ray, where=ray >= n_rays)
+    flat = ray
+    flat += (r_idx * n_rays).repeat(count)
+    cross = (ax * ey - ay * ex).repeat(count)
+    ex, ey = ex.repeat(count), ey.repeat(count)
+    ax, ay = ax.repeat(count), ay.repeat(count)
+    dx, dy = dir_x[flat], dir_y[flat]
     denom = dx * ey - dy * ex
-    parallel = np.abs(denom) < 1e-12
-    denom[parallel] = 1.0
+    denom[np.abs(denom) < 1e-12] = np.nan  # parallel: t and u NaN, never valid
     t = cross / denom
     u = (ax * dy - ay * dx) / denom
-    valid = ~parallel
-    valid &= u >= -1e-9
+    valid = u >= -1e-9
     valid &= u <= 1.0 + 1e-9
     valid &= t > config.range_min_m
     valid &= t <= config.range_max_m
-    # The nearest hit per ray (of the 2N rows) and class. Every t kept is positive
-    # (t > range_min_m ≥ 0), and positive floats (inf too) are ordered as their bits read as
-    # integers: the minimum of the bits is that of the floats, and numpy's integer
-    # `minimum.at` is many times faster than its float one.
-    twice = np.full((n_robots, 2 * n_rays, n_classes), np.inf)
-    np.minimum.at(twice.reshape(-1).view(np.int64), key[valid], t[valid].view(np.int64))
-    ranges = np.minimum(twice[:, :n_rays], twice[:, n_rays:])
+    key = flat * n_classes
+    if n_classes > 1:
+        key += tables.height_class[s_idx].repeat(count)
+    ranges = np.empty((n_robots, n_rays, n_classes))
+    ranges.fill(np.inf)
+    np.minimum.at(ranges.reshape(-1), key.compress(valid), t.compress(valid))
     return Scan(poses, ranges, heights, config)

@@ -114,7 +114,8 @@ class WorldState:
 
     def lidar_silent(self, role: str, plan_time_s: float) -> bool:
         """Whether `role`'s LIDAR delivers nothing at `plan_time_s` (a dropout event)."""
-        return any(lo <= plan_time_s < hi for lo, hi in self._dropouts.get(role, ()))
+        spans = self._dropouts.get(role)
+        return spans is not None and any(lo <= plan_time_s < hi for lo, hi in spans)
 
 
 def _shape(name: str, points: FloatArray, closed: bool, height_m: float) -> ObstacleShape:
