@@ -437,7 +437,7 @@ def cast(
     cross = (ax * ey - ay * ex).repeat(count)
     ex, ey = ex.repeat(count), ey.repeat(count)
     ax, ay = ax.repeat(count), ay.repeat(count)
-    dx, dy = dir_x[flat], dir_y[flat]
+    dx, dy = dir_x.take(flat), dir_y.take(flat)
     denom = dx * ey - dy * ex
     denom[np.abs(denom) < 1e-12] = np.nan  # parallel: t and u NaN, never valid
     t = cross / denom
