@@ -280,11 +280,12 @@ class Scan:
             return [LayeredScan(none, np.empty(0, np.float32), []) for _ in range(n_robots)]
         # Nearest surface at least as tall as each class: cumulative minimum from the tallest
         # (class by class: `np.minimum.accumulate` along so short an axis is slow).
-        accumulated = self.ranges.copy()
+        # Rounded to float32 first: rounding keeps the order, so the minimum of the rounded
+        # ranges is the rounded minimum.
+        nearest = self.ranges.astype(np.float32)
         for h in range(1, n_classes):
-            np.minimum(accumulated[..., h - 1], accumulated[..., h], out=accumulated[..., h])
-        nearest = accumulated.astype(np.float32)
-        nearest[np.isinf(nearest)] = np.nan
+            np.minimum(nearest[..., h - 1], nearest[..., h], out=nearest[..., h])
+        np.putmask(nearest, np.isinf(nearest), np.nan)  # (far cheaper than nearest[mask] = …)
         z32, taller = _layers(tuple(self.heights_m.tolist()), self.config.layer_step_m)
         cos_t, sin_t = _ray_directions(n_rays)
         points = np.empty((n_robots, n_rays, n_classes, 2), np.float32)
@@ -402,7 +403,7 @@ def cast(
     side = qx * edge[:, 1] - qy * edge[:, 0]
     keep &= tables.two_sided | (segments.facing[None, :] * side > 0.0)
     keep &= np.isfinite(edge_sq)[None, :]
-    r_idx, s_idx = np.nonzero(keep)
+    r_idx, s_idx = keep.nonzero()  # (array methods: numpy's functions cost a call more)
     if len(r_idx) == 0:
         return Scan(poses, np.full((n_robots, n_rays, n_classes), np.inf), heights, config)
     ax, ay = qx[r_idx, s_idx], qy[r_idx, s_idx]
@@ -419,34 +420,36 @@ def cast(
     np.minimum(np.maximum(count, 0, out=count), n_rays, out=count)
     # A segment through the robot's own position subtends half the sky either way: all rays.
     through = width > math.pi - 1e-9
-    if through.any():
-        first[through] = 0
-        count[through] = n_rays
+    first[through] = 0
+    count[through] = n_rays
     # Every robot's ray directions once (R · N), not once per ray and segment.
     phi = poses[:, 2:3] + _ray_offsets(n_rays)
     dir_x, dir_y = np.cos(phi).reshape(-1), np.sin(phi).reshape(-1)
     # One entry per (pair, ray): the ray (its index among all robots' R · N), and the pair's
     # segment — edge, start relative to the robot, and the cross product that gives t.
-    ray = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count - first, count)
-    ray %= n_rays
-    flat = ray + np.repeat(r_idx * n_rays, count)
-    cross = np.repeat(ax * ey - ay * ex, count)
-    ex, ey = np.repeat(ex, count), np.repeat(ey, count)
-    ax, ay = np.repeat(ax, count), np.repeat(ay, count)
-    dx, dy = dir_x[flat], dir_y[flat]
+    # (first + count − 1 < 2N: the modulo is subtracting N once.)
+    stops = count.cumsum()
+    ray = np.arange(int(stops[-1]))
+    ray -= (stops - count - first).repeat(count)
+    np.subtract(ray, n_rays, out=ray, where=ray >= n_rays)
+    flat = ray
+    flat += (r_idx * n_rays).repeat(count)
+    cross = (ax * ey - ay * ex).repeat(count)
+    ex, ey = ex.repeat(count), ey.repeat(count)
+    ax, ay = ax.repeat(count), ay.repeat(count)
+    dx, dy = dir_x.take(flat), dir_y.take(flat)
     denom = dx * ey - dy * ex
-    parallel = np.abs(denom) < 1e-12
-    denom[parallel] = 1.0
+    denom[np.abs(denom) < 1e-12] = np.nan  # parallel: t and u NaN, never valid
     t = cross / denom
     u = (ax * dy - ay * dx) / denom
-    valid = ~parallel
-    valid &= u >= -1e-9
+    valid = u >= -1e-9
     valid &= u <= 1.0 + 1e-9
     valid &= t > config.range_min_m
     valid &= t <= config.range_max_m
     key = flat * n_classes
     if n_classes > 1:
-        key += np.repeat(tables.height_class[s_idx], count)
-    ranges = np.full((n_robots, n_rays, n_classes), np.inf)
-    np.minimum.at(ranges.reshape(-1), key[valid], t[valid])
+        key += tables.height_class[s_idx].repeat(count)
+    ranges = np.empty((n_robots, n_rays, n_classes))
+    ranges.fill(np.inf)
+    np.minimum.at(ranges.reshape(-1), key.compress(valid), t.compress(valid))
     return Scan(poses, ranges, heights, config)
