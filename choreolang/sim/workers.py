@@ -117,9 +117,10 @@ AUTO_MIN_ROBOT_STEPS = 20_000
 """`SimConfig.workers = "auto"` uses workers for a run of at least this many robot-steps
 (robots × expected control steps): about 5 s of the robots' runtimes. Measured in thread CPU
 time per step (the critical path: the main process's part, the worker's, the exchange), 4
-robots gain nothing — the exchange, a few hundred µs a step, eats what the second core gives
-(Listing 6.3 wide: ~1,080 µs against ~1,080 in one process) — while 50 robots do (~9.7 ms
-against ~14 ms); and a short run is over before a worker has started (~0.3–0.5 s)."""
+robots gain nothing — the exchange and the runtimes running slower in both processes (see
+docs/benchmarks.md, "Session 4") eat what the second core gives (Listing 6.3 wide: ~1,080 µs
+against ~1,080 in one process) — while 50 robots do (~9.7 ms against ~14 ms); and a short
+run is over before a worker has started (~0.3–0.5 s)."""
 
 
 def cores() -> int:
