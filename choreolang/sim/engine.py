@@ -427,7 +427,12 @@ class Simulation:
             if route is None:  # some copies lost or late
                 route = pool.route(index[r] for r in recipients)
             messages.append((arrival, msg, route))
-        final_s = self.plan.duration if self.all_started else None
+        # The last slots only for the steps after which `_finished` asks whether the robots
+        # have settled (a slot evaluation per robot and step otherwise; a slot asked for at
+        # another time is a request of its own: `RemoteRuntime.slot_world`).
+        settle_from = self._settle_from_s()
+        t_next = round((self.step_index + 1) * self.config.control_period_s, 9)
+        final_s = None if settle_from is None or t_next < settle_from else self.plan.duration
         own_poses, own_clouds, own_messages = pool.send_step(
             t,
             pose_list,
@@ -583,13 +588,21 @@ class Simulation:
                 self.done_reason = "did not start"
                 return True
             return False
-        end = max(self.trace.start_s.values()) + self.plan.duration
-        if t < end + cfg.settle_s:
+        settle_from = self._settle_from_s()
+        assert settle_from is not None  # every start is known
+        if t < settle_from:
             return False
-        if t >= end + cfg.settle_s + cfg.max_overtime_s:
+        if t >= settle_from + cfg.max_overtime_s:
             self.done_reason = "overtime"
             return True
         return self._settled()
+
+    def _settle_from_s(self) -> float | None:
+        """True time from which the run ends once the robots have settled: the plan's end after
+        the latest start, and `settle_s` (None until every start is known)."""
+        if not self.all_started:
+            return None
+        return max(self.trace.start_s.values()) + self.plan.duration + self.config.settle_s
 
     def _settled(self) -> bool:
         cfg = self.config
