@@ -602,7 +602,8 @@ class Simulation:
         the latest start, and `settle_s` (None until every start is known)."""
         if not self.all_started:
             return None
-        return max(self.trace.start_s.values()) + self.plan.duration + self.config.settle_s
+        end: float = max(self.trace.start_s.values()) + self.plan.duration
+        return end + self.config.settle_s
 
     def _settled(self) -> bool:
         cfg = self.config
