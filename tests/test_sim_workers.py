@@ -154,6 +154,16 @@ def test_one_process_runs_no_worker(plan: Plan) -> None:
     assert sim.worker_pids == [] and sim.workers_wall_time_s == 0.0
 
 
+def test_a_run_without_workers_after_one_with_them_reports_none(plan: Plan) -> None:
+    # `worker_pids` is the latest run's: the ended workers of an earlier part are not it
+    sim = Simulation(plan, open_floor(), seed=3, config=SimConfig(workers=2))
+    sim.run(until_s=4.0)
+    assert sim.worker_pids
+    sim.config = SimConfig(workers=1)
+    sim.run()
+    assert sim.worker_pids == [] and sim.workers_wall_time_s == 0.0
+
+
 class Failing(RobotRuntime):
     """A runtime that goes wrong at robot time 2 s: raises, dies or hangs (`how`)."""
 

@@ -697,6 +697,7 @@ class Simulation:
         if n == "auto":
             n = auto_workers(len(self.roles), self.expected_duration_s() / cfg.control_period_s)
         groups = worker_groups(len(self.roles), n)
+        self.worker_pids = []  # the latest run's (none, unless it starts some)
         if not groups:
             return None
         pool = WorkerPool(self.plan, self._shared_plan, self.roles, groups)
