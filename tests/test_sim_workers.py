@@ -372,3 +372,30 @@ def test_the_scans_of_one_cast_travel_as_one_array() -> None:
     mixed = [clouds[0], (9, 1, 2.0, 0.5, other)]
     assert workers.pack_clouds(mixed) is mixed
     assert workers.unpack_clouds(mixed) is mixed
+
+
+def test_a_worker_that_cannot_be_started_is_a_simulation_error(
+    plan: Plan, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # e.g. more workers than the open-file limit allows sockets: the ones started end too
+    started: list[subprocess.Popen[bytes]] = []
+    popen = subprocess.Popen
+
+    def limited(*args: Any, **kwargs: Any) -> subprocess.Popen[bytes]:
+        if started:
+            raise OSError(24, "Too many open files")
+        started.append(popen(*args, **kwargs))
+        return started[-1]
+
+    monkeypatch.setattr(workers.subprocess, "Popen", limited)
+    sim = Simulation(plan, open_floor(), seed=3, config=SimConfig(workers=3))
+    with pytest.raises(SimulationError, match="cannot start simulation worker 2: Too many open"):
+        sim.run()
+    assert started and started[0].poll() is not None
+    started.clear()
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_bytes(plan.to_bytes())
+    args = ["simulate", str(plan_file), "--out", str(tmp_path / "out"), "--workers", "3"]
+    assert main([*args, "--animation", "none"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot start simulation worker 2" in err and "Traceback" not in err

@@ -30,8 +30,9 @@ middle of what they hold, and multiprocessing's spawn and forkserver would impor
 caller's main script again in the worker. It runs in a session of its own and ignores SIGINT
 (Ctrl-C interrupts the main process, which ends the workers), and ends when its socket closes,
 so it does not outlive the main process. A worker that raises hands its exception back (raised
-again in the main process: the one the in-process loop would have met first); one that dies
-or does not answer within `REPLY_TIMEOUT_S` is a `SimulationError`. POSIX only (`pass_fds`).
+again in the main process: the one the in-process loop would have met first); one that cannot
+be started, dies or does not answer within `REPLY_TIMEOUT_S` is a `SimulationError`. POSIX
+only (`pass_fds`).
 """
 
 from __future__ import annotations
@@ -479,7 +480,14 @@ class WorkerPool:
         """Robot index → worker index (−1: the main process)."""
         try:
             for w, group in enumerate(groups):
-                self.workers.append(_Worker(f"{w + 1}", group))
+                try:
+                    self.workers.append(_Worker(f"{w + 1}", group))
+                except OSError as error:  # e.g. no file descriptor or process left
+                    from choreolang.sim.engine import SimulationError
+
+                    raise SimulationError(
+                        f"cannot start simulation worker {w + 1}: {error.strerror or error}"
+                    ) from None
                 for i in group:
                     self.owner[i] = w
         except BaseException:
