@@ -399,3 +399,18 @@ def test_a_worker_that_cannot_be_started_is_a_simulation_error(
     assert main([*args, "--animation", "none"]) == 2
     err = capsys.readouterr().err
     assert "cannot start simulation worker 2" in err and "Traceback" not in err
+
+
+def test_where_workers_cannot_run_auto_uses_none_and_a_count_is_refused(
+    plan: Plan, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # not POSIX (Windows: no pass_fds, no select.poll): `auto`, the CLI's default, runs here
+    monkeypatch.setattr(workers, "cores", lambda: 8)
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    assert workers.auto_workers(50, 1000) == 8
+    monkeypatch.setattr(workers, "POSIX", False)
+    assert workers.auto_workers(50, 1000) == 1
+    sim = Simulation(plan, open_floor(), seed=3, config=SimConfig(workers=2))
+    with pytest.raises(SimulationError, match="worker processes need a POSIX system"):
+        sim.run()
+    assert sim.worker_pids == []

@@ -700,6 +700,10 @@ class Simulation:
         self.worker_pids = []  # the latest run's (none, unless it starts some)
         if not groups:
             return None
+        if not workers.POSIX:
+            raise SimulationError(
+                f"workers={n}: worker processes need a POSIX system; use workers=1 here"
+            )
         pool = WorkerPool(self.plan, self._shared_plan, self.roles, groups)
         self.worker_pids = pool.pids
         return pool

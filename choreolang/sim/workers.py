@@ -114,6 +114,9 @@ def worker_groups(robots: int, workers: int) -> list[list[int]]:
     return groups
 
 
+POSIX = os.name == "posix" and hasattr(select, "poll")
+"""Whether worker processes can run here (`pass_fds`, `select.poll`): not on Windows."""
+
 AUTO_MIN_ROBOT_STEPS = 20_000
 """`SimConfig.workers = "auto"` uses workers for a run of at least this many robot-steps
 (robots × expected control steps): about 5 s of the robots' runtimes. Measured in thread CPU
@@ -146,8 +149,9 @@ def auto_workers(robots: int, steps: float) -> int:
     """The processes `"auto"` uses for `robots` over about `steps` control steps: when the
     run is long enough (`AUTO_MIN_ROBOT_STEPS`), this one and one more per core that is idle
     (with half a core to spare: a worker on a busy core waits for it every step, and the run
-    gets slower, not faster), at most one per robot; else 1."""
-    if robots * steps < AUTO_MIN_ROBOT_STEPS:
+    gets slower, not faster), at most one per robot; else 1 (and always 1 where workers
+    cannot run, `POSIX`)."""
+    if not POSIX or robots * steps < AUTO_MIN_ROBOT_STEPS:
         return 1
     # This process counts in the load once it runs: half a core of it, on average.
     extra = math.floor(idle_cores() - 0.5)
