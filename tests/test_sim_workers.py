@@ -154,6 +154,16 @@ def test_one_process_runs_no_worker(plan: Plan) -> None:
     assert sim.worker_pids == [] and sim.workers_wall_time_s == 0.0
 
 
+def test_a_run_without_workers_after_one_with_them_reports_none(plan: Plan) -> None:
+    # `worker_pids` is the latest run's: the ended workers of an earlier part are not it
+    sim = Simulation(plan, open_floor(), seed=3, config=SimConfig(workers=2))
+    sim.run(until_s=4.0)
+    assert sim.worker_pids
+    sim.config = SimConfig(workers=1)
+    sim.run()
+    assert sim.worker_pids == [] and sim.workers_wall_time_s == 0.0
+
+
 class Failing(RobotRuntime):
     """A runtime that goes wrong at robot time 2 s: raises, dies or hangs (`how`)."""
 
@@ -362,3 +372,45 @@ def test_the_scans_of_one_cast_travel_as_one_array() -> None:
     mixed = [clouds[0], (9, 1, 2.0, 0.5, other)]
     assert workers.pack_clouds(mixed) is mixed
     assert workers.unpack_clouds(mixed) is mixed
+
+
+def test_a_worker_that_cannot_be_started_is_a_simulation_error(
+    plan: Plan, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # e.g. more workers than the open-file limit allows sockets: the ones started end too
+    started: list[subprocess.Popen[bytes]] = []
+    popen = subprocess.Popen
+
+    def limited(*args: Any, **kwargs: Any) -> subprocess.Popen[bytes]:
+        if started:
+            raise OSError(24, "Too many open files")
+        started.append(popen(*args, **kwargs))
+        return started[-1]
+
+    monkeypatch.setattr(workers.subprocess, "Popen", limited)
+    sim = Simulation(plan, open_floor(), seed=3, config=SimConfig(workers=3))
+    with pytest.raises(SimulationError, match="cannot start simulation worker 2: Too many open"):
+        sim.run()
+    assert started and started[0].poll() is not None
+    started.clear()
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_bytes(plan.to_bytes())
+    args = ["simulate", str(plan_file), "--out", str(tmp_path / "out"), "--workers", "3"]
+    assert main([*args, "--animation", "none"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot start simulation worker 2" in err and "Traceback" not in err
+
+
+def test_where_workers_cannot_run_auto_uses_none_and_a_count_is_refused(
+    plan: Plan, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # not POSIX (Windows: no pass_fds, no select.poll): `auto`, the CLI's default, runs here
+    monkeypatch.setattr(workers, "cores", lambda: 8)
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    assert workers.auto_workers(50, 1000) == 8
+    monkeypatch.setattr(workers, "POSIX", False)
+    assert workers.auto_workers(50, 1000) == 1
+    sim = Simulation(plan, open_floor(), seed=3, config=SimConfig(workers=2))
+    with pytest.raises(SimulationError, match="worker processes need a POSIX system"):
+        sim.run()
+    assert sim.worker_pids == []

@@ -30,8 +30,9 @@ middle of what they hold, and multiprocessing's spawn and forkserver would impor
 caller's main script again in the worker. It runs in a session of its own and ignores SIGINT
 (Ctrl-C interrupts the main process, which ends the workers), and ends when its socket closes,
 so it does not outlive the main process. A worker that raises hands its exception back (raised
-again in the main process: the one the in-process loop would have met first); one that dies
-or does not answer within `REPLY_TIMEOUT_S` is a `SimulationError`. POSIX only (`pass_fds`).
+again in the main process: the one the in-process loop would have met first); one that cannot
+be started, dies or does not answer within `REPLY_TIMEOUT_S` is a `SimulationError`. POSIX
+only (`pass_fds`).
 """
 
 from __future__ import annotations
@@ -113,6 +114,9 @@ def worker_groups(robots: int, workers: int) -> list[list[int]]:
     return groups
 
 
+POSIX = os.name == "posix" and hasattr(select, "poll")
+"""Whether worker processes can run here (`pass_fds`, `select.poll`): not on Windows."""
+
 AUTO_MIN_ROBOT_STEPS = 20_000
 """`SimConfig.workers = "auto"` uses workers for a run of at least this many robot-steps
 (robots × expected control steps): about 5 s of the robots' runtimes. Measured in thread CPU
@@ -145,8 +149,9 @@ def auto_workers(robots: int, steps: float) -> int:
     """The processes `"auto"` uses for `robots` over about `steps` control steps: when the
     run is long enough (`AUTO_MIN_ROBOT_STEPS`), this one and one more per core that is idle
     (with half a core to spare: a worker on a busy core waits for it every step, and the run
-    gets slower, not faster), at most one per robot; else 1."""
-    if robots * steps < AUTO_MIN_ROBOT_STEPS:
+    gets slower, not faster), at most one per robot; else 1 (and always 1 where workers
+    cannot run, `POSIX`)."""
+    if not POSIX or robots * steps < AUTO_MIN_ROBOT_STEPS:
         return 1
     # This process counts in the load once it runs: half a core of it, on average.
     extra = math.floor(idle_cores() - 0.5)
@@ -479,7 +484,14 @@ class WorkerPool:
         """Robot index → worker index (−1: the main process)."""
         try:
             for w, group in enumerate(groups):
-                self.workers.append(_Worker(f"{w + 1}", group))
+                try:
+                    self.workers.append(_Worker(f"{w + 1}", group))
+                except OSError as error:  # e.g. no file descriptor or process left
+                    from choreolang.sim.engine import SimulationError
+
+                    raise SimulationError(
+                        f"cannot start simulation worker {w + 1}: {error.strerror or error}"
+                    ) from None
                 for i in group:
                     self.owner[i] = w
         except BaseException:
