@@ -158,10 +158,11 @@ def test_a_run_without_workers_after_one_with_them_reports_none(plan: Plan) -> N
     # `worker_pids` is the latest run's: the ended workers of an earlier part are not it
     sim = Simulation(plan, open_floor(), seed=3, config=SimConfig(workers=2))
     sim.run(until_s=4.0)
-    assert sim.worker_pids
+    assert sim.worker_pids and sim.workers_from_step is not None
     sim.config = SimConfig(workers=1)
     sim.run()
     assert sim.worker_pids == [] and sim.workers_wall_time_s == 0.0
+    assert sim.workers_from_step is None
 
 
 class Failing(RobotRuntime):

@@ -318,7 +318,8 @@ class Simulation:
         self.worker_pids: list[int] = []
         """The process ids of the latest run's workers (ended when `run` returns)."""
         self.workers_from_step: int | None = None
-        """The step from which the workers stepped their robots (None: they never did)."""
+        """The step from which the latest run's workers stepped their robots (None: it had
+        none, or they never got their robots)."""
         self._clouds: list[tuple[float, int, float, LayeredScan]] = []
         self._next_scan_s = 0.0
         self.last_outputs: list[StepOutput] = []
@@ -681,7 +682,9 @@ class Simulation:
         except BaseException:
             if pool is not None:
                 pool.close()
-                self.runtimes = local  # the workers' robots as they were when the run began
+                # The runtimes this process holds: its own as they were when the run failed,
+                # the workers' robots as they were handed over (if they were).
+                self.runtimes = local
             raise
         finally:
             self._pool = None
@@ -698,6 +701,7 @@ class Simulation:
             n = auto_workers(len(self.roles), self.expected_duration_s() / cfg.control_period_s)
         groups = worker_groups(len(self.roles), n)
         self.worker_pids = []  # the latest run's (none, unless it starts some)
+        self.workers_from_step = None
         if not groups:
             return None
         if not workers.POSIX:
