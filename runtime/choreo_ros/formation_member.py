@@ -140,8 +140,19 @@ class FormationMember:
     def _now(self) -> float:
         return rospy.get_rostime().to_sec()
 
+    def _before_the_clock(self, arrival: float) -> bool:
+        """Whether `arrival` is simulated time before the first /clock (ROS time zero): a cloud
+        or sync message then cannot be placed in time. Taken at "time 0" it would arm the
+        LIDAR watchdog at 0 (or give the clock check a sample off by the whole start time),
+        and the watchdog would fault the robot the moment the clock starts. Both come again
+        (the LIDAR at its rate, sync messages are resent), so they are left out until then;
+        the robot does not step before the clock either (`spin`)."""
+        return arrival <= 0.0
+
     def _on_cloud(self, msg: Any) -> None:
         arrival = self._now()
+        if self._before_the_clock(arrival):
+            return
         try:
             points = cloud_to_xyz(msg)
             points = self._to_base_link(points, msg.header.frame_id)
@@ -184,6 +195,8 @@ class FormationMember:
 
     def _on_sync(self, msg: Any) -> None:
         arrival = self._now()
+        if self._before_the_clock(arrival):
+            return
         try:
             sync = sync_from_json(msg.data)
             with self._lock:

@@ -240,8 +240,12 @@ def test_a_fleet_pause_freezes_both_robots_at_one_plan_instant(ros_master, tmp_p
     frozen = {}
     for role in ROBOTS:
         states = [s for s in record["states"] if s["role"] == role]
-        paused = [s for s in states if t_pause + 0.5 <= s["t"] <= t_resume]
-        assert paused and all(s["mode"] == "paused" for s in paused)
+        # A robot's states carry its own reading of /clock, which can lag the probe's by a
+        # tick: a state stamped just before t_resume may already say "running" (the resume
+        # arrived before that node saw the next tick). Hence a margin at both ends.
+        paused = [s for s in states if t_pause + 0.5 <= s["t"] <= t_resume - 0.25]
+        not_paused = [(s["t"], s["mode"]) for s in paused if s["mode"] != "paused"]
+        assert paused and not not_paused, (role, t_pause, t_resume, not_paused)
         frozen[role] = {round(s["plan_time"], 6) for s in paused}
         assert len(frozen[role]) == 1  # the plan clock stood still
         later = [s for s in states if s["t"] > t_resume + 0.5]
