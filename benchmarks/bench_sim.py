@@ -191,6 +191,44 @@ def with_and_without_workers(
     return max(speeds[1]), sim1
 
 
+class Timers:
+    """Wall time spent in functions wrapped by `wrap` (patched into their owners until
+    `restore`), by label, and their calls; counted only while `active`."""
+
+    def __init__(self, active: bool = True) -> None:
+        self.spent: collections.Counter[str] = collections.Counter()
+        self.calls: collections.Counter[str] = collections.Counter()
+        self.active = active
+        self._patched: list[tuple] = []
+
+    def patch(self, owner, name: str, value) -> None:
+        """Put `value` in place of `owner.name` until `restore`."""
+        self._patched.append((owner, name, getattr(owner, name)))
+        setattr(owner, name, value)
+
+    def wrap(self, owner, name: str, label) -> None:
+        """Time `owner.name` as `label` (or `label(args)`, from the call's arguments)."""
+        original = getattr(owner, name)
+        label_of = label if callable(label) else (lambda args: label)
+
+        def timed(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                if self.active:
+                    key = label_of(args)
+                    self.spent[key] += time.perf_counter() - t0
+                    self.calls[key] += 1
+
+        self.patch(owner, name, timed)
+
+    def restore(self) -> None:
+        for owner, name, original in reversed(self._patched):
+            setattr(owner, name, original)
+        self._patched.clear()
+
+
 def breakdown(plan, world, until_s: float | None = None) -> dict[str, float]:
     """µs per control step spent in each part, from one instrumented run. Each wrapped call
     costs a little outside its own timer too (calling the wrapper, the timers themselves):
@@ -200,44 +238,29 @@ def breakdown(plan, world, until_s: float | None = None) -> dict[str, float]:
     import choreolang.sim.engine as engine
     import choreolang.sim.lidar as lidar
 
-    spent: collections.Counter[str] = collections.Counter()
-    calls: collections.Counter[str] = collections.Counter()
-    patched = []
-
-    def wrap(owner, name, label):
-        original = getattr(owner, name)
-        patched.append((owner, name, original))
-
-        def timed(*args, **kwargs):
-            t0 = time.perf_counter()
-            try:
-                return original(*args, **kwargs)
-            finally:
-                spent[label] += time.perf_counter() - t0
-                calls[label] += 1
-
-        setattr(owner, name, timed)
+    timers = Timers()
+    spent, calls = timers.spent, timers.calls
 
     class Empty:
         def call(self, *args):
             pass
 
-    wrap(Empty, "call", "empty")
+    timers.wrap(Empty, "call", "empty")
     empty, n_empty = Empty(), 20_000
     t0 = time.perf_counter()
     for _ in range(n_empty):
         empty.call(1, 2)
     outside = (time.perf_counter() - t0 - spent.pop("empty")) / n_empty
     calls.pop("empty")
-    patched.clear()
+    timers.restore()
 
     for method in ("on_pose", "on_cloud", "step", "on_teammate_state", "on_sync_message"):
-        wrap(RobotRuntime, method, "runtime")
-    wrap(engine, "cast", "lidar: ray casting")
-    wrap(lidar.Scan, "layered", "lidar: layered scans")
-    wrap(contacts.ContactMonitor, "update", "contacts")
-    wrap(engine.Kinematics, "advance", "kinematics")
-    wrap(engine.Simulation, "step", "whole step")
+        timers.wrap(RobotRuntime, method, "runtime")
+    timers.wrap(engine, "cast", "lidar: ray casting")
+    timers.wrap(lidar.Scan, "layered", "lidar: layered scans")
+    timers.wrap(contacts.ContactMonitor, "update", "contacts")
+    timers.wrap(engine.Kinematics, "advance", "kinematics")
+    timers.wrap(engine.Simulation, "step", "whole step")
     try:
         sim = Simulation(plan, world, seed=1)
         sim.run(until_s=until_s)
@@ -246,8 +269,7 @@ def breakdown(plan, world, until_s: float | None = None) -> dict[str, float]:
         _ = sim.contacts.contacts
         spent["contacts"] += time.perf_counter() - t0
     finally:
-        for owner, name, original in reversed(patched):
-            setattr(owner, name, original)
+        timers.restore()
     steps = sim.step_index
     inner = sum(n for label, n in calls.items() if label != "whole step")
     spent["instrumentation (the timers themselves)"] = max(outside, 0.0) * inner

@@ -15,9 +15,7 @@ its wait. The timers themselves cost a little (each part is wrapped).
 from __future__ import annotations
 
 import argparse
-import collections
 import sys
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -25,117 +23,48 @@ sys.path[:0] = [str(ROOT), str(ROOT / "runtime"), str(ROOT / "benchmarks")]
 
 import bench_sim  # noqa: E402
 from _machine import machine  # noqa: E402
+from bench_sim import Timers  # noqa: E402
 from choreo_runtime.robot import RobotRuntime  # noqa: E402
 
 from choreolang.sim import SimConfig, Simulation, engine, workers  # noqa: E402
 
 
-def timed(owner, name, label, spent, counting):
-    original = getattr(owner, name)
-
-    def wrapper(*args, **kwargs):
-        began = time.perf_counter()
-        result = original(*args, **kwargs)
-        if counting[0]:
-            spent[label(args)] += time.perf_counter() - began
-        return result
-
-    setattr(owner, name, wrapper)
-    return original
-
-
-def run(plan, world, n_workers: int, from_step: int) -> tuple[collections.Counter, int]:
-    spent: collections.Counter[str] = collections.Counter()
-    counting = [False]
-    steps = [0]
-    patched = []
-
-    def part(label):
-        return lambda args: label
-
+def run(plan, world, n_workers: int, from_step: int) -> tuple[dict[str, float], int]:
+    """µs per step in each part over the steps from `from_step` on, and those steps."""
+    timers = Timers(active=False)
     if n_workers == 1:
         for name in ("on_pose", "on_cloud", "on_teammate_state", "on_sync_message", "step"):
-            patched.append(
-                (
-                    RobotRuntime,
-                    name,
-                    timed(
-                        RobotRuntime, name, lambda args: f"robot {args[0].role}", spent, counting
-                    ),
-                )
-            )
+            timers.wrap(RobotRuntime, name, lambda args: f"robot {args[0].role}")
     else:
-        patched.append(
-            (
-                workers.WorkerPool,
-                "send_step",
-                timed(
-                    workers.WorkerPool,
-                    "send_step",
-                    part("prepare and send the request"),
-                    spent,
-                    counting,
-                ),
-            )
-        )
-        patched.append(
-            (
-                workers.WorkerPool,
-                "_receive_bytes",
-                timed(
-                    workers.WorkerPool,
-                    "_receive_bytes",
-                    part("wait for the worker's reply"),
-                    spent,
-                    counting,
-                ),
-            )
-        )
-        patched.append(
-            (
-                engine,
-                "step_robots",
-                timed(
-                    engine, "step_robots", part("the main process's own robots"), spent, counting
-                ),
-            )
-        )
-    patched.append(
-        (
-            engine.Simulation,
-            "_scan",
-            timed(
-                engine.Simulation, "_scan", part("ray casting (and layered scans)"), spent, counting
-            ),
-        )
-    )
+        timers.wrap(workers.WorkerPool, "send_step", "prepare and send the request")
+        timers.wrap(workers.WorkerPool, "_receive_bytes", "wait for the worker's reply")
+        timers.wrap(engine, "step_robots", "the main process's own robots")
+    timers.wrap(engine.Simulation, "_scan", "ray casting (and layered scans)")
     original_step = engine.Simulation.step
 
-    def step(self):
-        counting[0] = self.step_index >= from_step
-        began = time.perf_counter()
-        original_step(self)
-        if counting[0]:
-            steps[0] += 1
-            spent["the whole step"] += time.perf_counter() - began
+    def step(sim: Simulation) -> None:
+        timers.active = sim.step_index >= from_step
+        original_step(sim)
 
-    engine.Simulation.step = step
-    saved = workers.HAND_OVER_AT_STEP
-    workers.HAND_OVER_AT_STEP = from_step
+    timers.patch(engine.Simulation, "step", step)
+    timers.wrap(engine.Simulation, "step", "the whole step")
+    timers.patch(workers, "HAND_OVER_AT_STEP", from_step)
     try:
         Simulation(plan, world, seed=1, config=SimConfig(workers=n_workers)).run()
     finally:
-        workers.HAND_OVER_AT_STEP = saved
-        engine.Simulation.step = original_step
-        for owner, name, original in patched:
-            setattr(owner, name, original)
-    return spent, steps[0]
+        timers.restore()
+    steps = timers.calls["the whole step"]
+    if not steps:
+        sys.exit(f"bench_workers: the run ended before step {from_step} (--from-step)")
+    return {label: seconds / steps * 1e6 for label, seconds in timers.spent.items()}, steps
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--from-step", type=int, default=300)
     args = parser.parse_args()
+    if args.from_step < 0:
+        parser.error(f"--from-step must be ≥ 0, got {args.from_step}")
     print(machine())
     plan, _ = bench_sim.listing_6_3_wide()
     world = bench_sim.load_world(bench_sim.HALL_6_3)
@@ -145,8 +74,8 @@ def main() -> None:
         print(
             f"Listing 6.3 wide, {where}, µs per step over {steps} steps from step {args.from_step}:"
         )
-        for label, seconds in sorted(spent.items()):
-            print(f"  {label:<40} {seconds / steps * 1e6:8.0f}")
+        for label, us in sorted(spent.items()):
+            print(f"  {label:<40} {us:8.0f}")
 
 
 if __name__ == "__main__":
