@@ -61,6 +61,7 @@ from choreolang.sim.lidar import (  # noqa: E402
     footprint_segments,
     polyline_segments,
 )
+from choreolang.sim.workers import cores  # noqa: E402
 from choreolang.world import load_world, parse_world  # noqa: E402
 
 HALL_6_3 = ROOT / "examples" / "worlds" / "sim-thesis-6.3-wide.toml"
@@ -304,6 +305,13 @@ def bench_speed(repeats: int, until_s: float | None = None) -> tuple:
         "ceiling if the simulator cost nothing",
         f"{1e5 / runtime:.0f}×",
         "(0.1 s per step / runtime time)",
+    )
+    n = cores()
+    step = whole - parts["instrumentation (the timers themselves)"]
+    row(
+        f"ceiling with {n} cores busy, nothing lost between them",
+        f"{n * 1e5 / step:.0f}×",
+        f"({n} × 0.1 s / one step's work, {step:.0f} µs without the timers)",
     )
     return plan, world, sim, best
 
