@@ -52,10 +52,7 @@ def child(runtime_dir: str, until_s: float | None, instrumented: bool) -> None:
     world = bench_sim.load_world(bench_sim.HALL_6_3)
     out: dict = {"robot_module": Path(robot_file).name}
     if instrumented:
-        parts = bench_sim.breakdown(plan, world, until_s)
-        out["runtime_us"] = parts["runtime"]
-        out["whole_us"] = parts["whole step"]
-        out["instrumentation_us"] = parts["instrumentation (the timers themselves)"]
+        out["parts"] = bench_sim.breakdown(plan, world, until_s)
     else:
         sim = bench_sim.Simulation(plan, world, seed=1)
         sim.run(until_s=until_s)
@@ -128,11 +125,9 @@ def main() -> None:
         raise SystemExit(2) from None
     sys.path.insert(0, str(ROOT / "benchmarks"))
     from _machine import machine
+    from bench_sim import print_ceilings
 
     print(f"machine: {machine()}")
-    from choreolang.sim import workers
-
-    cores = workers.cores()
     with tempfile.TemporaryDirectory(prefix="choreo-compiled-") as tmp:
         compiled = compile_copy(Path(tmp))
         plain = ROOT / "runtime"
@@ -143,7 +138,7 @@ def main() -> None:
                 results[name].append(run(tree, args.until))
         instrumented = {name: run(tree, args.until, True) for name, tree in trees.items()}
     part = "" if args.until is None else f", the first {args.until:g} s"
-    print(f"Listing 6.3, row gap 2.0 m, 4 robots, 256 rays, 10 Hz{part}; {cores} cores here:")
+    print(f"Listing 6.3, row gap 2.0 m, 4 robots, 256 rays, 10 Hz{part}:")
     for name, runs in results.items():
         row(
             f"{name}: simulated / wall time of the stepping loop",
@@ -160,23 +155,10 @@ def main() -> None:
     traces = {r["trace"] for runs in results.values() for r in runs}
     row("the same trace, bit for bit", "yes" if len(traces) == 1 else "NO", f"({len(traces)})")
     for name in names:
-        parts = instrumented[name]
-        step = parts["whole_us"] - parts["instrumentation_us"]
-        row(
-            f"{name}: one step / in the runtimes",
-            f"{step:.0f} µs",
-            f"/ {parts['runtime_us']:.0f} µs",
-        )
-        row(
-            "  ceiling, one process, the simulator costing nothing",
-            f"{1e5 / parts['runtime_us']:.0f}×",
-            "(0.1 s / runtime time per step)",
-        )
-        row(
-            f"  ceiling, {cores} cores busy, nothing lost between them",
-            f"{cores * 1e5 / step:.0f}×",
-            f"({cores} × 0.1 s / one step's time)",
-        )
+        parts = dict(instrumented[name]["parts"])
+        whole, runtime = parts.pop("whole step"), parts.pop("runtime")
+        print(f"{name}, instrumented: one step {whole:.0f} µs, {runtime:.0f} µs in the runtimes")
+        print_ceilings(whole, runtime, parts)
     if len(traces) != 1:
         raise SystemExit("the compiled runtime gave another trace")
 

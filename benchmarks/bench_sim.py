@@ -301,6 +301,17 @@ def bench_speed(repeats: int, until_s: float | None = None) -> tuple:
     row(
         "  the rest (messages, world, bookkeeping)", f"{rest:.0f} µs", f"{100 * rest / whole:.0f} %"
     )
+    print_ceilings(whole, runtime, parts)
+    return plan, world, sim, best
+
+
+def print_ceilings(whole: float, runtime: float, parts: dict[str, float]) -> None:
+    """The speeds a step of `whole` µs (instrumented; `runtime` µs of it in the robots'
+    runtimes, `parts` the rest as `breakdown` gives it) cannot beat on this machine: with a
+    simulator that cost nothing; with every core busy and nothing lost between processes; and
+    with only what can run side by side within a step shared — the runtimes (each robot on
+    its own) and the ray casting (its clouds arrive 0.3 s later), while kinematics, contacts
+    and the rest come between one step's commands and the next step's inputs."""
     row(
         "ceiling if the simulator cost nothing",
         f"{1e5 / runtime:.0f}×",
@@ -313,7 +324,12 @@ def bench_speed(repeats: int, until_s: float | None = None) -> tuple:
         f"{n * 1e5 / step:.0f}×",
         f"({n} × 0.1 s / one step's work, {step:.0f} µs without the timers)",
     )
-    return plan, world, sim, best
+    shared = runtime + parts["lidar: ray casting"] + parts["lidar: layered scans"]
+    row(
+        f"  … with only runtimes and ray casting shared by {n}",
+        f"{1e5 / (step - shared + shared / n):.0f}×",
+        f"(0.1 s / ({step - shared:.0f} µs one after the other + {shared:.0f} µs / {n}))",
+    )
 
 
 def bench_fleet(repeats: int) -> None:
