@@ -10,7 +10,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 EXIT_OK = 0
-EXIT_FAILED = 1  # a collision, or a robot that failed (error state, refused, never started)
+EXIT_FAILED = 1  # a collision, a robot that failed (error state, refused, never started), a
+# simulation that could not go on (a worker process that died or stopped answering)
 EXIT_USAGE = 2
 
 CONTROLLERS = ("tracking", "thesis")
@@ -27,7 +28,8 @@ def add_parser(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "robots — each one running the robots' own runtime — with LIDAR, obstacles, "
         "spectators and a network, much faster than real time. Writes DIR/metrics.json, "
         "DIR/paths.png, DIR/speeds.png and an animation. Exit 0: it ran and nothing collided; "
-        "1: a collision or a robot that failed; 2: usage or input errors.",
+        "1: a collision, a robot that failed or a run that could not go on (a worker process "
+        "died); 2: usage or input errors.",
     )
     simulate.add_argument("file", metavar="FILE|PLAN", help="a .choreo scenario or a plan .json")
     simulate.add_argument(
@@ -155,6 +157,13 @@ def _run_simulate(args: argparse.Namespace) -> int:
             "--realtime needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); run "
             "without it and look at the plots and the animation it writes"
         )
+    from choreolang.sim import plots
+
+    if args.animation == "mp4" and not plots.has_ffmpeg():
+        return _error(
+            "--animation mp4 needs ffmpeg, which is not installed here (not on the PATH); "
+            "use --animation gif (the default) or none"
+        )
     plan = _load(args.file, args.fleet)
     if isinstance(plan, int):
         return plan
@@ -179,17 +188,21 @@ def _run_simulate(args: argparse.Namespace) -> int:
     try:
         with _progress(sim) as progress:
             sim.run(progress=progress, on_step=on_step)
-    except SimulationError as error:  # a worker process failed
-        return _error(str(error))
+    except SimulationError as error:  # a worker process failed: the run could not go on
+        print(f"choreo: error: the simulation failed: {error}", file=sys.stderr)
+        return EXIT_FAILED
     from choreolang.sim import SimResult
 
     result = SimResult(sim_metrics.compute(sim), sim)
-    result.write(out, animation=False)
-    if args.animation != "none":
-        from choreolang.sim import plots
-
-        plots.write_animation(sim, out, mp4=args.animation == "mp4")
-    _summary(result, out, "" if args.animation == "none" else f", animation.{args.animation}")
+    try:
+        result.write(out, animation=False)
+        animation = ""
+        if args.animation != "none":
+            written = plots.write_animation(sim, out, mp4=args.animation == "mp4")
+            animation = f", {written.name}"
+    except OSError as error:
+        return _error(f"cannot write into '{out}': {error.strerror or error}")
+    _summary(result, out, animation)
     return EXIT_OK if result.ok else EXIT_FAILED
 
 

@@ -9,6 +9,7 @@ import os
 import pickle
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -188,7 +189,7 @@ class Hanging(Failing):
     how = "hang"
 
 
-def _failing(plan: Plan, n: int, kind: type[Failing], robot: int = 3) -> Simulation:
+def _failing(plan: Plan, n: int, kind: type[RobotRuntime], robot: int = 3) -> Simulation:
     sim = Simulation(plan, open_floor(), seed=3, config=SimConfig(workers=n))
     sim.runtimes[robot].__class__ = kind  # the last robot: in a worker
     return sim
@@ -219,6 +220,50 @@ def test_a_worker_that_dies_is_a_simulation_error(plan: Plan) -> None:
     with pytest.raises(SimulationError, match=r"worker 1 \(robots .*R4\) died \(exit code 3\)"):
         sim.run()
     assert sim.worker_pids and not any(is_running(pid) for pid in sim.worker_pids)
+
+
+class SlotRefusing(RobotRuntime):
+    """A runtime that raises when asked for its slot at plan time 1.25 s (and only then)."""
+
+    def slot_world(self, plan_time_s: float, role: str | None = None) -> Any:
+        if plan_time_s == 1.25:
+            raise RuntimeInputError(f"{self.role} has no slot at {plan_time_s} s")
+        return super().slot_world(plan_time_s, role)
+
+
+def test_a_slot_query_that_raises_in_a_worker_raises_its_exception(plan: Plan) -> None:
+    # not "worker died (exit code 1)": the worker hands the exception back and goes on
+    sim = _failing(plan, 2, SlotRefusing)
+
+    def ask(s: Simulation) -> None:
+        assert type(s.runtimes[3]) is workers.RemoteRuntime
+        s.runtimes[3].slot_world(1.0)  # answered by the worker
+        if s.step_index == 10:
+            s.runtimes[3].slot_world(1.25)
+
+    with pytest.raises(RuntimeInputError, match=r"R4 has no slot at 1\.25 s"):
+        sim.run(on_step=ask)
+    assert sim.worker_pids and not any(is_running(pid) for pid in sim.worker_pids)
+    assert all(type(rt) is not workers.RemoteRuntime for rt in sim.runtimes)
+
+
+class Unpicklable(RobotRuntime):
+    """A runtime that cannot be pickled once it has stepped at robot time 2 s: a worker
+    cannot hand it back at the end of the run."""
+
+    def step(self, t: float) -> StepOutput:
+        if t >= 2.0:
+            self.lock = threading.Lock()
+        return super().step(t)
+
+
+def test_a_runtime_that_cannot_be_pickled_back_raises_its_exception(plan: Plan) -> None:
+    _failing(plan, 1, Unpicklable).run()  # in-process: fine
+    sim = _failing(plan, 2, Unpicklable)
+    with pytest.raises(TypeError, match=r"cannot pickle '_thread\.lock' object"):
+        sim.run()
+    assert sim.worker_pids and not any(is_running(pid) for pid in sim.worker_pids)
+    assert all(type(rt) is not workers.RemoteRuntime for rt in sim.runtimes)
 
 
 def test_a_worker_that_hangs_is_given_up_on_and_ended(
@@ -397,13 +442,15 @@ def test_a_worker_that_cannot_be_started_is_a_simulation_error(
     plan_file = tmp_path / "plan.json"
     plan_file.write_bytes(plan.to_bytes())
     args = ["simulate", str(plan_file), "--out", str(tmp_path / "out"), "--workers", "3"]
-    assert main([*args, "--animation", "none"]) == 2
+    # exit 1, a run that could not go on (2 is for usage and input errors)
+    assert main([*args, "--animation", "none"]) == 1
     err = capsys.readouterr().err
-    assert "cannot start simulation worker 2" in err and "Traceback" not in err
+    assert err.startswith("choreo: error: the simulation failed: cannot start simulation worker 2")
+    assert "Traceback" not in err
 
 
 def test_where_workers_cannot_run_auto_uses_none_and_a_count_is_refused(
-    plan: Plan, monkeypatch: pytest.MonkeyPatch
+    plan: Plan, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     # not POSIX (Windows: no pass_fds, no select.poll): `auto`, the CLI's default, runs here
     monkeypatch.setattr(workers, "cores", lambda: 8)
@@ -411,7 +458,11 @@ def test_where_workers_cannot_run_auto_uses_none_and_a_count_is_refused(
     assert workers.auto_workers(50, 1000) == 8
     monkeypatch.setattr(workers, "POSIX", False)
     assert workers.auto_workers(50, 1000) == 1
-    sim = Simulation(plan, open_floor(), seed=3, config=SimConfig(workers=2))
+    # a count is refused with the setup (`choreo simulate --workers 2`: a usage error, exit 2)
     with pytest.raises(SimulationError, match="worker processes need a POSIX system"):
-        sim.run()
-    assert sim.worker_pids == []
+        SimConfig(workers=2)
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_bytes(plan.to_bytes())
+    assert main(["simulate", str(plan_file), "--out", str(tmp_path), "--workers", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "workers=2: worker processes need a POSIX system" in err and "Traceback" not in err

@@ -133,6 +133,10 @@ class SimConfig:
             raise SimulationError(
                 f"workers must be a whole number ≥ 1 or 'auto', got {self.workers!r}"
             )
+        if isinstance(self.workers, int) and self.workers > 1 and not workers.POSIX:
+            raise SimulationError(
+                f"workers={self.workers}: worker processes need a POSIX system; use workers=1 here"
+            )
         for name in ("robot_height_m", "start_timeout_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
@@ -704,10 +708,6 @@ class Simulation:
         self.workers_from_step = None
         if not groups:
             return None
-        if not workers.POSIX:
-            raise SimulationError(
-                f"workers={n}: worker processes need a POSIX system; use workers=1 here"
-            )
         pool = WorkerPool(self.plan, self._shared_plan, self.roles, groups)
         self.worker_pids = pool.pids
         return pool

@@ -4,8 +4,7 @@ commanded speeds and the distances over time (like fig. 7.5), and an animation.
 matplotlib is imported only here, with the Agg backend unless a live view asked for another:
 simulating needs no display. Files go directly into the output directory: `paths.png`,
 `speeds.png`, and `animation.gif` (Pillow, which comes with matplotlib) or `animation.mp4`
-where ffmpeg is installed and asked for (the GIF is written with Pillow, which comes with
-matplotlib).
+where ffmpeg is installed and asked for (`has_ffmpeg`; else the GIF).
 """
 
 from __future__ import annotations
@@ -26,6 +25,11 @@ PATHS_PNG = "paths.png"
 SPEEDS_PNG = "speeds.png"
 ANIMATION_GIF = "animation.gif"
 ANIMATION_MP4 = "animation.mp4"
+
+
+def has_ffmpeg() -> bool:
+    """Whether an MP4 animation can be written here (ffmpeg on the PATH)."""
+    return shutil.which("ffmpeg") is not None
 
 
 def _pyplot(backend: str = "Agg") -> Any:
@@ -491,7 +495,8 @@ def write_animation(
     max_frames: int = 240,
     mp4: bool = False,
 ) -> Path:
-    """An animation of the run from above: GIF (Pillow), or MP4 when `mp4` and ffmpeg exist.
+    """An animation of the run from above: GIF (Pillow), or MP4 when `mp4` and ffmpeg exist
+    (`has_ffmpeg`); the file written.
 
     One frame per `seconds_per_frame` of simulated time (fewer for long runs: at most
     `max_frames`), played at `fps`.
@@ -533,7 +538,7 @@ def write_animation(
             bool(held[k]),
         )
 
-    if mp4 and shutil.which("ffmpeg"):
+    if mp4 and has_ffmpeg():
         anim = animation.FuncAnimation(fig, update, frames=frames, blit=False)
         out = out_dir / ANIMATION_MP4
         anim.save(str(out), writer=animation.FFMpegWriter(fps=fps))

@@ -29,8 +29,9 @@ process would copy whatever threads it runs (the CLI's progress bar, a live view
 middle of what they hold, and multiprocessing's spawn and forkserver would import the
 caller's main script again in the worker. It runs in a session of its own and ignores SIGINT
 (Ctrl-C interrupts the main process, which ends the workers), and ends when its socket closes,
-so it does not outlive the main process. A worker that raises hands its exception back (raised
-again in the main process: the one the in-process loop would have met first); one that cannot
+so it does not outlive the main process. A worker that raises — stepping, answering a slot
+query, pickling its runtimes back — hands its exception back (raised again in the main
+process: while stepping, the one the in-process loop would have met first); one that cannot
 be started, dies or does not answer within `REPLY_TIMEOUT_S` is a `SimulationError`. POSIX
 only (`pass_fds`).
 """
@@ -252,10 +253,17 @@ def serve(fd: int) -> None:
         if kind == _STEP:
             reply: Any = _step(runtimes, offsets, indices, request)
         elif kind == _FINISH:
-            _send_bytes(conn, dump_runtimes(runtimes, plans))
+            try:
+                data = dump_runtimes(runtimes, plans)
+            except Exception as error:  # raised again in the main process
+                data = pickle.dumps(("error", _portable(error)), PROTOCOL)
+            _send_bytes(conn, data)
             return
         else:  # a slot query: (kind, plan time)
-            reply = ("slots", [rt.slot_world(request[1]) for rt in runtimes])
+            try:
+                reply = ("slots", [rt.slot_world(request[1]) for rt in runtimes])
+            except Exception as error:  # raised again in the main process
+                reply = ("error", _portable(error))
         if not _send(conn, reply):
             return
 
@@ -634,6 +642,8 @@ class WorkerPool:
         worker = self.workers[where[0]]
         self._send(worker, pickle.dumps(("slot", plan_time_s), PROTOCOL))
         reply = self._receive(worker, REPLY_TIMEOUT_S)
+        if reply[0] == "error":
+            raise reply[1]
         return reply[1][where[1]]
 
     # --- the end ----------------------------------------------------------------------------
@@ -650,7 +660,10 @@ class WorkerPool:
                 self._send(worker, pickle.dumps((_FINISH,), PROTOCOL))
             for worker in self.workers:
                 data = self._receive_bytes(worker, REPLY_TIMEOUT_S)
-                for i, rt in zip(worker.indices, load_runtimes(data, self._plans), strict=True):
+                back: Any = load_runtimes(data, self._plans)  # or ("error", its exception)
+                if isinstance(back, tuple):
+                    raise back[1]
+                for i, rt in zip(worker.indices, back, strict=True):
                     runtimes[i] = rt
         finally:
             self.close()
