@@ -304,6 +304,9 @@ def test_clock_offsets_for_unknown_robots_and_unknown_controllers_are_refused(pl
         simulate(plan_7_1, room, config=SimConfig(clock_offsets_s={"R9": 0.0}))
     with pytest.raises(SimulationError, match="unknown controller 'pid'"):
         simulate(plan_7_1, room, controller="pid")
+    for seed in (-1, 1.5, True):  # numpy would raise its own ValueError for -1
+        with pytest.raises(SimulationError, match="the seed must be a whole number ≥ 0, got"):
+            simulate(plan_7_1, room, seed=seed)
 
 
 # --- the command line -----------------------------------------------------------------------
@@ -330,7 +333,9 @@ def test_choreo_simulate_writes_metrics_plots_and_an_animation(plan_file, tmp_pa
     assert metrics["speedup"] > 1.0
     for name in ("paths.png", "speeds.png", "animation.gif"):
         assert (out / name).stat().st_size > 10_000
-    assert "× real time" in capsys.readouterr().out
+    said = capsys.readouterr().out
+    assert "× real time" in said
+    assert f"wrote {out}/: metrics.json, paths.png, speeds.png, animation.gif" in said
 
 
 def test_choreo_simulate_exits_1_when_a_robot_fails(plan_file, tmp_path, capsys):
@@ -363,6 +368,26 @@ def test_choreo_simulate_usage_errors_exit_2(plan_file, tmp_path, capsys, monkey
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert main(["simulate", str(plan_file), "--out", str(tmp_path), "--realtime"]) == 2
     assert "--realtime needs a display" in capsys.readouterr().err
+    assert main(["simulate", str(plan_file), "--out", str(tmp_path), "--seed", "-5"]) == 2
+    err = capsys.readouterr().err
+    assert "the seed must be a whole number ≥ 0, got -5" in err and "Traceback" not in err
+    # without ffmpeg an MP4 is refused, not a GIF written and called animation.mp4
+    from choreolang.sim import plots
+
+    monkeypatch.setattr(plots, "has_ffmpeg", lambda: False)
+    assert main(["simulate", str(plan_file), "--out", str(tmp_path), "--animation", "mp4"]) == 2
+    assert "--animation mp4 needs ffmpeg" in capsys.readouterr().err
+    assert not (tmp_path / "metrics.json").exists()
+
+
+def test_choreo_simulate_says_when_it_cannot_write_its_files(plan_file, tmp_path, capsys):
+    out = tmp_path / "run"
+    (out / "speeds.png").mkdir(parents=True)  # a directory where a plot goes
+    args = ["simulate", str(plan_file), "--out", str(out), "--animation", "none"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert f"choreo: error: cannot write into '{out}': Is a directory" in err
+    assert "Traceback" not in err
 
 
 def test_choreo_simulate_compiles_a_scenario_or_says_it_cannot(tmp_path, capsys):
