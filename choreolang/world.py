@@ -309,6 +309,15 @@ _TOP_KEYS = (
     "network",
 )
 _MAX_SPEED_M_S = 20.0  # a spectator faster than this is a typo, not a person
+MAX_HEIGHT_M = 100.0
+"""The tallest wall, obstacle or spectator: the LIDAR's cloud has a layer every `layer_m` up
+to the tallest surface, so a typo of a height (or of `layer_m`) would be millions of layers."""
+MIN_LAYER_M = 0.01
+"""The thinnest LIDAR layers (at most 10,000 up to `MAX_HEIGHT_M`)."""
+MAX_RAYS = 100_000
+"""The most LIDAR rays per scan (the real LIDAR had 1024; every ray is cast every scan)."""
+MAX_RANGE_M = 1000.0
+"""The furthest a LIDAR sees (a formation is at most 200 m wide)."""
 
 
 def _known(names: Any) -> str:
@@ -363,6 +372,7 @@ class _Reader:
         *,
         minimum: float | None = None,
         positive: bool = False,
+        maximum: float | None = None,
     ) -> float:
         path = f"{key}.{k}" if key else k
         if k not in table:
@@ -379,6 +389,8 @@ class _Reader:
             raise self.fail(path, f"must be positive, got {value!r}")
         if minimum is not None and number < minimum:
             raise self.fail(path, f"must be at least {minimum:g}, got {value!r}")
+        if maximum is not None and number > maximum:
+            raise self.fail(path, f"must be at most {maximum:g}, got {value!r}")
         return number
 
     def boolean(self, table: Mapping[str, Any], k: str, key: str, default: bool) -> bool:
@@ -491,7 +503,9 @@ class _Reader:
         if "outline" not in table:
             raise self.fail("room.outline", "missing (the room's corners, [[x, y], ...])")
         outline = self.polygon(table["outline"], "room.outline")
-        height = self.number(table, "wall_height_m", "room", 2.0, positive=True)
+        height = self.number(
+            table, "wall_height_m", "room", 2.0, positive=True, maximum=MAX_HEIGHT_M
+        )
         return Room(outline, height)
 
     def start(self, value: Any) -> Pose:
@@ -515,7 +529,7 @@ class _Reader:
             points, closed = self.polygon(table["polygon"], f"{key}.polygon"), True
         else:
             points, closed = self.points(table["polyline"], f"{key}.polyline", 2), False
-        height = self.number(table, "height_m", key, 1.0, positive=True)
+        height = self.number(table, "height_m", key, 1.0, positive=True, maximum=MAX_HEIGHT_M)
         present = self.boolean(table, "present", key, True)
         return Obstacle(name, points, closed, height, present)
 
@@ -531,7 +545,7 @@ class _Reader:
             raise self.fail(f"{key}.speed_m_s", f"{speed:g} m/s is faster than anyone walks")
         start = self.number(table, "start_s", key, 0.0, minimum=0.0)
         radius = self.number(table, "radius_m", key, 0.25, positive=True)
-        height = self.number(table, "height_m", key, 1.7, positive=True)
+        height = self.number(table, "height_m", key, 1.7, positive=True, maximum=MAX_HEIGHT_M)
         loop = self.boolean(table, "loop", key, False)
         return Spectator(name, path, speed, start, radius, height, loop)
 
@@ -584,14 +598,18 @@ class _Reader:
     def lidar(self, value: Any) -> Lidar:
         table = self.table(value, "lidar", ("rays", "rate_hz", "latency_s", "range_m", "layer_m"))
         rays = table.get("rays", 256)
-        if isinstance(rays, bool) or not isinstance(rays, int) or rays < 1:
-            raise self.fail("lidar.rays", f"expected a whole number ≥ 1, got {rays!r}")
+        if isinstance(rays, bool) or not isinstance(rays, int) or not 1 <= rays <= MAX_RAYS:
+            raise self.fail(
+                "lidar.rays", f"expected a whole number from 1 to {MAX_RAYS:,}, got {rays!r}"
+            )
         return Lidar(
             rays=rays,
             rate_hz=self.number(table, "rate_hz", "lidar", 10.0, positive=True),
             latency_s=self.number(table, "latency_s", "lidar", 0.3, minimum=0.0),
-            range_m=self.number(table, "range_m", "lidar", 30.0, positive=True),
-            layer_m=self.number(table, "layer_m", "lidar", 0.10, positive=True),
+            range_m=self.number(
+                table, "range_m", "lidar", 30.0, positive=True, maximum=MAX_RANGE_M
+            ),
+            layer_m=self.number(table, "layer_m", "lidar", 0.10, minimum=MIN_LAYER_M),
         )
 
     def actuators(self, value: Any) -> Actuators:

@@ -225,6 +225,25 @@ def test_missing_file_is_a_world_error(tmp_path: Path) -> None:
             "unknown key",
         ),
         ("version = 1\n[lidar]\nrays = 0", "lidar.rays", "whole number"),
+        # a typo of a size the simulator would spend minutes or gigabytes on, or overflow in
+        ("version = 1\n[lidar]\nrays = 100000001", "lidar.rays", "from 1 to 100,000"),
+        ("version = 1\n[lidar]\nrange_m = 1e300", "lidar.range_m", "at most 1000"),
+        ("version = 1\n[lidar]\nlayer_m = 1e-6", "lidar.layer_m", "at least 0.01"),
+        (
+            "version = 1\n[room]\noutline = [[0, 0], [4, 0], [4, 4]]\nwall_height_m = 1e6",
+            "room.wall_height_m",
+            "at most 100",
+        ),
+        (
+            "version = 1\n[[obstacles]]\nname = 'a'\npolyline = [[0, 0], [1, 0]]\nheight_m = 101",
+            "obstacles[0].height_m",
+            "at most 100",
+        ),
+        (
+            "version = 1\n[[spectators]]\nname = 'x'\npath = [[0, 0]]\nheight_m = 1e9",
+            "spectators[0].height_m",
+            "at most 100",
+        ),
         ("version = 1\n[actuators]\nnoise = 'yes'", "actuators.noise", "true or false"),
         ("version = 1\nobstacles = 3", "obstacles", "[[obstacles]]"),
     ],
