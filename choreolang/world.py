@@ -316,6 +316,9 @@ MIN_LAYER_M = 0.01
 """The thinnest LIDAR layers (at most 10,000 up to `MAX_HEIGHT_M`)."""
 MAX_RAYS = 100_000
 """The most LIDAR rays per scan (the real LIDAR had 1024; every ray is cast every scan)."""
+MAX_COORDINATE_M = 10_000.0
+"""The furthest a point of the world (or the plan origin) may be from the world's origin: at
+1e300 m the robots' 0.6 m apart are the same float (a collision that is not there)."""
 MAX_RANGE_M = 1000.0
 """The furthest a LIDAR sees (a formation is at most 200 m wide)."""
 
@@ -420,6 +423,11 @@ class _Reader:
             x, y = float(item[0]), float(item[1])
             if not (math.isfinite(x) and math.isfinite(y)):
                 raise self.fail(f"{key}[{i}]", f"coordinates must be finite, got {item!r}")
+            if max(abs(x), abs(y)) > MAX_COORDINATE_M:
+                raise self.fail(
+                    f"{key}[{i}]",
+                    f"coordinates must be within ±{MAX_COORDINATE_M:g} m, got {item!r}",
+                )
             points.append((x, y))
         if len(points) < minimum:
             raise self.fail(key, f"needs at least {minimum} points, got {len(points)}")
@@ -510,8 +518,10 @@ class _Reader:
 
     def start(self, value: Any) -> Pose:
         table = self.table(value, "start", ("x_m", "y_m", "heading_deg"))
-        x = self.number(table, "x_m", "start", 0.0)
-        y = self.number(table, "y_m", "start", 0.0)
+        x, y = (
+            self.number(table, k, "start", 0.0, minimum=-MAX_COORDINATE_M, maximum=MAX_COORDINATE_M)
+            for k in ("x_m", "y_m")
+        )
         heading = self.number(table, "heading_deg", "start", 0.0)
         return (x, y, math.radians(heading))
 

@@ -227,6 +227,14 @@ def test_missing_file_is_a_world_error(tmp_path: Path) -> None:
         ("version = 1\n[lidar]\nrays = 0", "lidar.rays", "whole number"),
         # a typo of a size the simulator would spend minutes or gigabytes on, or overflow in
         ("version = 1\n[lidar]\nrays = 100000001", "lidar.rays", "from 1 to 100,000"),
+        # at 1e300 m the robots' slots 0.6 m apart are one float: a collision that is not there
+        ("version = 1\n[start]\nx_m = 1e300", "start.x_m", "at most 10000"),
+        ("version = 1\n[start]\ny_m = -20000", "start.y_m", "at least -10000"),
+        (
+            "version = 1\n[[obstacles]]\nname = 'a'\npolyline = [[0, 0], [1e300, 0]]",
+            "obstacles[0].polyline[1]",
+            "within ±10000 m",
+        ),
         ("version = 1\n[lidar]\nrange_m = 1e300", "lidar.range_m", "at most 1000"),
         ("version = 1\n[lidar]\nlayer_m = 1e-6", "lidar.layer_m", "at least 0.01"),
         (
