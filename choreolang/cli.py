@@ -35,7 +35,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     try:
         code: int = handler(args)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # Ctrl-C: one line, not a traceback, and the shell's code
+        print("choreo: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # `choreo check ... | head`
         sys.stderr.close()

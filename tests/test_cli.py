@@ -136,6 +136,18 @@ def test_internal_error_is_one_diagnostic_and_exit_2(
     assert out == f"{GOOD}:1:1: error[E001]: internal error: RuntimeError: boom\n"
 
 
+def test_ctrl_c_is_one_line_and_exit_130(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import choreolang.parser
+
+    def interrupted(source: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(choreolang.parser, "parse", interrupted)
+    assert run(["check", str(GOOD)], capsys) == (130, "", "choreo: interrupted\n")
+
+
 def test_leader_thesis_verifies_the_thesis_leaders_plan_and_shows_its_limits(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
