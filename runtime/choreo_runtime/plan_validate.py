@@ -52,6 +52,9 @@ TURN_KEYS = ("t0", "t1", "angle")
 EVENT_REQUIRED = ("t", "kind", "line", "roles")
 EVENT_OPTIONAL = ("t_end", "group", "text", "source")
 
+MAX_DURATION_S = 86400.0
+"""The longest plan, a day (the compiler makes none of more than an hour, C248): a runtime
+prepares its stop lanes for the whole show, and 1e300 s is a typo, not a show."""
 MAX_SAMPLE_STEP_S = 0.1
 """Leaders are sampled at 10 Hz or faster while they move (a resting leader may skip)."""
 ROUNDING_TOL = 1e-9
@@ -110,9 +113,14 @@ def expect_object(
 
 
 def expect_number(
-    value: Any, path: str, minimum: Optional[float] = None, positive: bool = False
+    value: Any,
+    path: str,
+    minimum: Optional[float] = None,
+    positive: bool = False,
+    maximum: Optional[float] = None,
 ) -> float:
-    """`value` as a float; `minimum` inclusive, `positive` meaning strictly above 0."""
+    """`value` as a float; `minimum` and `maximum` inclusive, `positive` meaning strictly
+    above 0."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise _fail(path, "expected a number, got {}".format(_kind(value)))
     x = float(value)
@@ -120,6 +128,8 @@ def expect_number(
         raise _fail(path, "must be positive, got {!r}".format(value))
     if minimum is not None and x < minimum:
         raise _fail(path, "must be at least {!r}, got {!r}".format(minimum, value))
+    if maximum is not None and x > maximum:
+        raise _fail(path, "must be at most {!r}, got {!r}".format(maximum, value))
     return x
 
 
@@ -223,7 +233,7 @@ def validate_structure(doc: Dict[str, Any]) -> ValidatedPlan:
     """Check everything that needs no evaluation; return the content as typed records."""
     expect_object(doc, "", TOP_REQUIRED, TOP_OPTIONAL)
     out = ValidatedPlan()
-    out.duration_s = expect_number(doc["duration"], "duration", minimum=0.0)
+    out.duration_s = expect_number(doc["duration"], "duration", minimum=0.0, maximum=MAX_DURATION_S)
     out.robots = _robots(doc["robots"])
     out.leaders = _leaders(doc["leaders"], out.duration_s, int(doc["version"]))
     leader_ids = [leader_id for leader_id, _, _ in out.leaders]

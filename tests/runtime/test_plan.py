@@ -890,6 +890,8 @@ MALFORMED = [
     ),
     (_set(["robots", "R 1"], dict(SIM2D)), r"^robots\.R 1: role name 'R 1' must be"),
     (_set(["duration"], True), r"^duration: expected a number, got a boolean"),
+    # a typo, not a show: the runtime would prepare stop lanes for 1e300 s (was a ValueError)
+    (_set(["duration"], 1e300), r"^duration: must be at most 86400\.0, got 1e\+300"),
     (
         _set(["leaders", 0, "samples", 3, 1], float("nan")),
         r"^leaders\[0\]\.samples\[3\]\[1\]: nan is not allowed in a plan",
