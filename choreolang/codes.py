@@ -678,7 +678,9 @@ FLEET_BAD_VALUE = _register(
     "Every figure of a model is a positive number in the unit its key names (metres, m/s, "
     "rad/s, m/s², rad/s²), and at most: 10 m long or wide, 10 m/s, 4π rad/s (two turns a "
     "second), 20 m/s², 100 rad/s². Beyond that it is not a robot of a show on a floor, and "
-    "the verifier's work grows with how fast robots move and turn.",
+    "the verifier's work grows with how fast robots move and turn. It is at least: 0.05 m "
+    "long or wide, 0.05 m/s, 0.1 rad/s, 0.05 m/s², 0.1 rad/s² (below that it is a typo: a "
+    "plan keeps nine decimals).",
     "[models.husky]\nv_max_m_s = -0.8\n",
     "[models.husky]\nv_max_m_s = 0.8\n",
 )

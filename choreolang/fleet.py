@@ -12,7 +12,8 @@ footprint and top speed:
     width_m = 0.43
     v_max_m_s = 2.0             # w_max_rad_s, a_max_m_s2, alpha_max_rad_s2 are optional
 
-Every figure is a positive, finite number in the unit its key names, at most `LIMITS`.
+Every figure is a positive, finite number in the unit its key names, from `MINIMA` to
+`LIMITS`.
 Mistakes are diagnostics on the fleet file (C250–C253); the entries without mistakes still
 apply.
 """
@@ -50,6 +51,16 @@ LIMITS = {
 }
 """The largest value of each figure: a robot of a show on a floor, not a car or a drone (and
 the verifier's work grows with how fast the robots move and turn)."""
+MINIMA = {
+    "length_m": 0.05,
+    "width_m": 0.05,
+    "v_max_m_s": 0.05,
+    "w_max_rad_s": 0.1,
+    "a_max_m_s2": 0.05,
+    "alpha_max_rad_s2": 0.1,
+}
+"""The smallest value of each figure (units as `LIMITS`): a robot, not a typo — a plan keeps
+nine decimals, so a 1e-300 m robot became one of length 0 (an internal error)."""
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*")
 _POSITION = re.compile(r"\s*\(at line (\d+), column (\d+)\)$")
 _AT_END = re.compile(r"\s*\(at end of document\)$")
@@ -171,6 +182,15 @@ class _Loader:
                     f"`{key}` of model `{name}` is {value!r}, more than the {top:.4g} {unit} a "
                     "show's robot may have",
                     f"write the robot's real figure, at most {top:.4g} {unit}",
+                )
+                continue
+            if number < MINIMA[key]:
+                self._error(
+                    codes.FLEET_BAD_VALUE,
+                    self._find(key, after=name, value=True),
+                    f"`{key}` of model `{name}` is {value!r}, less than the {MINIMA[key]:.4g} "
+                    f"{unit} a show's robot has at least",
+                    f"write the robot's real figure, at least {MINIMA[key]:.4g} {unit}",
                 )
                 continue
             figures[key] = number

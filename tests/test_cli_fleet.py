@@ -101,3 +101,30 @@ def test_fleet_figures_have_upper_bounds() -> None:
     assert "w_max_rad_s" in fleet.diagnostics[0].message
     assert fleet.models["fast"].v_max_m_s == LIMITS["v_max_m_s"][0]  # at the bound: allowed
     assert fleet.models["fast"].w_max_rad_s < 1000  # the figure out of bounds does not apply
+
+
+def test_fleet_figures_have_lower_bounds(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    # a plan keeps nine decimals: a 1e-300 m robot was one of length 0, E001 in check and a
+    # PlanError traceback in simulate
+    from choreolang.fleet import MINIMA, load_fleet
+    from choreolang.source import SourceFile
+
+    text = "[models.tiny]\nlength_m = 1e-300\nwidth_m = 0.05\nv_max_m_s = 1\n"
+    fleet = load_fleet(SourceFile("fleet.toml", text))
+    assert [d.code for d in fleet.diagnostics] == ["C252", "C253"]
+    assert (
+        "`length_m` of model `tiny` is 1e-300, less than the 0.05 m" in fleet.diagnostics[0].message
+    )
+    assert MINIMA["width_m"] == 0.05  # at the bound: allowed (C253 names only length_m)
+    assert "`length_m`" in fleet.diagnostics[1].message
+    assert "width_m" not in fleet.diagnostics[1].message
+    fleet_file = tmp_path / "fleet.toml"
+    fleet_file.write_text(text)
+    scenario = tmp_path / "s.choreo"
+    scenario.write_text("robots R1:tiny R2:tiny\nrow R1,R2 0 1.2\nmove 2 0\n")
+    for command in (["check"], ["simulate", "--out", str(tmp_path / "run")]):
+        code, out, err = run([*command, "--fleet", str(fleet_file), str(scenario)], capsys)
+        said = out + err
+        assert code == 1 and "C252" in said and "E001" not in said and "Traceback" not in said
