@@ -114,11 +114,8 @@ def _compile(path: str, fleet: str | None = None) -> Any:
     """Check and compile a scenario (the stages `choreo compile` runs); the plan or an exit."""
     from choreo_runtime.plan import PlanError, load_plan
 
-    from choreolang import timeline
-    from choreolang.cli import _emit, _read
+    from choreolang.cli import _check_one, _emit, _read
     from choreolang.cli_lint import load_fleet_option
-    from choreolang.compiler import compile_program
-    from choreolang.pipeline import check_bytes
     from choreolang.render import FileReport
 
     models, fleet_report, fleet_ok = load_fleet_option(fleet)
@@ -131,15 +128,12 @@ def _compile(path: str, fleet: str | None = None) -> Any:
     data = _read(path)
     if data is None:
         return EXIT_USAGE
-    checked = check_bytes(path, data, models)
-    if checked.has_errors or checked.program is None:
+    checked = _check_one(path, data, models=models)  # an internal error is an E001
+    compiled = checked.compiled
+    if checked.has_errors or compiled is None or compiled.plan is None:
         _emit([FileReport(checked.source, checked.diagnostics)], "human", "auto", sys.stderr)
-        return EXIT_FAILED
-    show, _ = timeline.build(checked.program)
-    compiled = compile_program(checked.source, checked.program, show, models=models)
-    if compiled.plan is None:
-        _emit([FileReport(checked.source, compiled.diagnostics)], "human", "auto", sys.stderr)
-        return EXIT_FAILED
+        internal = any(d.code.startswith("E") for d in checked.diagnostics)
+        return EXIT_USAGE if internal else EXIT_FAILED  # as `choreo compile`
     try:
         return load_plan(compiled.plan)
     except PlanError as error:

@@ -411,3 +411,26 @@ def test_choreo_simulate_compiles_a_scenario_or_says_it_cannot(tmp_path, capsys)
     else:
         assert code == 2
         assert "no compiler yet" in capsys.readouterr().err
+
+
+def test_choreo_simulate_reports_a_scenario_it_cannot_compile_as_check_does(
+    tmp_path, capsys, monkeypatch
+):
+    # errors: exit 1 with the diagnostics; a bug inside choreo: its E001 and exit 2, as for
+    # `choreo compile` (it was a traceback: simulate compiled a second time, unguarded)
+    scenario = tmp_path / "s.choreo"
+    scenario.write_text("robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0 nowhere\n")
+    args = ["simulate", str(scenario), "--out", str(tmp_path / "run"), "--animation", "none"]
+    assert main(args) == 1
+    assert "error[C" in capsys.readouterr().err
+    import choreolang.compiler
+
+    def explode(*args, **kwargs):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(choreolang.compiler, "compile_cached", explode)
+    scenario.write_text("robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0\n")
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "error[E001]: internal error: RuntimeError: boom" in err and "Traceback" not in err
+    assert not (tmp_path / "run").exists()
