@@ -434,3 +434,19 @@ def test_choreo_simulate_reports_a_scenario_it_cannot_compile_as_check_does(
     err = capsys.readouterr().err
     assert "error[E001]: internal error: RuntimeError: boom" in err and "Traceback" not in err
     assert not (tmp_path / "run").exists()
+
+
+def test_a_collision_before_the_start_says_so(plan_7_1):
+    # robots placed in a box: they touch it while the start is being agreed (negative show time)
+    from choreolang.world import parse_world
+
+    boxed = parse_world(
+        "version = 1\n[[obstacles]]\nname = 'box'\n"
+        "polygon = [[-1.5, -1.5], [1.5, -1.5], [1.5, 1.5], [-1.5, 1.5]]\n"
+    )
+    result = simulate(plan_7_1, boxed, seed=1)
+    first = result.metrics["collisions"][0]
+    assert first["t"] < 0
+    assert result.failures[0].startswith(
+        f"collision at t = {first['t']} s (show time: before the agreed start): "
+    )

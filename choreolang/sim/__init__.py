@@ -63,7 +63,10 @@ class SimResult:
         """Why the run failed, one line per reason (empty: it did not)."""
         out = []
         for c in self.metrics["collisions"]:
-            out.append(f"collision at t = {c['t']} s: {c['a']} and {c['b']} at {c['speed']} m/s")
+            early = " (show time: before the agreed start)" if c["t"] < 0 else ""
+            out.append(
+                f"collision at t = {c['t']} s{early}: {c['a']} and {c['b']} at {c['speed']} m/s"
+            )
         for role, robot in self.metrics["robots"].items():
             if robot["error"]:
                 out.append(f"{role} entered its error state: {robot['reason']}")
