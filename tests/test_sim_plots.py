@@ -100,6 +100,31 @@ def test_every_robot_has_its_own_line_style_and_the_pairs_a_real_legend(plain_ru
     assert _legend_texts(pairs) == ["R1–R2", "actual", "planned"]
 
 
+def test_each_formation_of_a_split_has_its_pair_drawn(figure):
+    # six robots, 15 pairs: the first pairs by index (R1–R2 … R2–R3) left the centre and right
+    # columns of the split out; now every formation has its nearest neighbours
+    run = simulate(compiled("six-split-merge"), seed=0)
+    fig = plots.speeds_figure(run.simulation)
+    figure(fig)
+    shown = _legend_texts(fig.axes[2])
+    assert {"R1–R4", "R2–R5", "R3–R6"} <= set(shown)  # the three columns
+    assert {"R1–R2", "R2–R3", "R4–R5", "R5–R6"} <= set(shown)  # the grid's rows
+    assert len(shown) <= plots.PAIR_LINES + 2  # and "actual", "planned"
+
+
+def test_formation_pairs_take_every_pair_of_a_small_fleet_and_one_of_each_formation_first():
+    started = np.array([False, True, True, True])
+    slots = np.zeros((4, 3, 3))
+    slots[:, 1, 0], slots[:, 2, 0] = 1.0, 3.0  # R1 - R2 - - R3 in a row
+    alone = np.array([[0, 0, 0], [0, 0, 0], [0, 0, 1], [0, 0, 1]])  # R3 leaves at step 2
+    pairs = plots.formation_pairs(alone, slots, started)
+    assert [p for p, _ in pairs] == [(0, 1), (0, 2), (1, 2)]
+    assert pairs[1][1].tolist() == [False, True, False, False]  # together only at step 1
+    one = plots.formation_pairs(alone, slots, started, most=2)
+    # formation 0: R1's and R2's nearest is each other, R3's is R2; formation 1: none
+    assert [p for p, _ in one] == [(0, 1), (1, 2)]
+
+
 def test_line_styles_stay_distinct_for_small_fleets_and_plain_for_large_ones():
     small = plots._line_styles(4)
     assert len({(s["ls"], round(s["lw"], 3)) for s in small}) == 4

@@ -284,11 +284,58 @@ def _save(fig: Any, path: Path) -> Path:
     return path
 
 
+PAIR_LINES = 8
+"""The most robot pairs whose distance `speeds_figure` draws (Dark2 has 8 colours)."""
+
+
+def formation_pairs(
+    leaders: NDArray[Any], slots: NDArray[Any], started: NDArray[Any], most: int = PAIR_LINES
+) -> list[tuple[tuple[int, int], NDArray[Any]]]:
+    """The robot pairs (i < j) whose distance the speeds plot draws, each with when the two
+    share a formation — `leaders` (T, R) the leader each follows, `slots` (T, R, 3) where
+    they should be, `started` (T,): every pair that ever shares one when there are at most
+    `most`; else each robot's nearest neighbour (by planned distance) in each formation it
+    is in, one pair of every formation before a second of any, at most `most`. (The first
+    pairs by index would leave a formation of later robots out: the split columns of
+    examples/six-split-merge.choreo but the first.)"""
+    robots = leaders.shape[1]
+    together: dict[tuple[int, int], NDArray[Any]] = {}
+    for i in range(robots):
+        for j in range(i + 1, robots):
+            mask = started & (leaders[:, i] == leaders[:, j])
+            if mask.any():
+                together[(i, j)] = mask
+    if len(together) <= most:
+        return list(together.items())
+    per_formation: list[list[tuple[int, int]]] = []
+    for code in dict.fromkeys(leaders[started].ravel().tolist()):  # in order of appearance
+        on = started[:, None] & (leaders == code)
+        members = [i for i in range(robots) if on[:, i].any()]
+        pairs: list[tuple[int, int]] = []
+        for i in members:
+            nearest = None
+            for j in members:
+                both = on[:, i] & on[:, j]
+                if j == i or not both.any():
+                    continue
+                gap = float(np.median(np.hypot(*(slots[both, i, :2] - slots[both, j, :2]).T)))
+                if nearest is None or gap < nearest[0]:
+                    nearest = (gap, (min(i, j), max(i, j)))
+            if nearest is not None and nearest[1] not in pairs:
+                pairs.append(nearest[1])
+        per_formation.append(pairs)
+    chosen: list[tuple[int, int]] = []
+    for pair in itertools.chain.from_iterable(itertools.zip_longest(*per_formation)):
+        if pair is not None and pair not in chosen and len(chosen) < most:
+            chosen.append(pair)
+    return [(pair, together[pair]) for pair in chosen]
+
+
 def speeds_figure(sim: Simulation) -> Any:
     """Over show time (the simulation clock from the agreed start, running on through formation
     holds, which are shaded): commanded v and ω per robot, with each robot's obstacle stops
-    marked in its colour; the distance of each formation pair against its planned distance
-    (the thesis measure); each robot's distance from its slot."""
+    marked in its colour; the distance of formation pairs (`formation_pairs`) against their
+    planned distance (the thesis measure); each robot's distance from its slot."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
@@ -342,26 +389,21 @@ def speeds_figure(sim: Simulation) -> Any:
             bbox_to_anchor=(0.0, 1.0),
             frameon=False,
         )
-    # Formation pairs: the nearest neighbour of each robot within its formation (a handful
-    # of lines however large the fleet).
+    # Formation pairs: a handful of lines however large the fleet (`formation_pairs`).
     leaders = leader_codes(sim, np.repeat(plan_t[:, None], len(roles), axis=1))
     import matplotlib
 
     pair_colours = matplotlib.colormaps["Dark2"]
     shown = 0
-    for i in range(len(roles)):
-        for j in range(i + 1, len(roles)):
-            together = started & (leaders[:, i] == leaders[:, j])
-            if not together.any() or shown >= 6:
-                continue
-            actual = np.hypot(*(poses[:, i, :2] - poses[:, j, :2]).T)
-            planned = np.hypot(*(slots[:, i, :2] - slots[:, j, :2]).T)
-            actual = np.where(together, actual, np.nan)
-            planned = np.where(together, planned, np.nan)
-            colour = pair_colours(shown)
-            axes[2].plot(t, actual, lw=1.2, color=colour, label=f"{roles[i]}–{roles[j]}")
-            axes[2].plot(t, planned, lw=0.8, ls="--", color=colour)
-            shown += 1
+    for (i, j), together in formation_pairs(leaders, slots, started):
+        actual = np.hypot(*(poses[:, i, :2] - poses[:, j, :2]).T)
+        planned = np.hypot(*(slots[:, i, :2] - slots[:, j, :2]).T)
+        actual = np.where(together, actual, np.nan)
+        planned = np.where(together, planned, np.nan)
+        colour = pair_colours(shown)
+        axes[2].plot(t, actual, lw=1.2, color=colour, label=f"{roles[i]}–{roles[j]}")
+        axes[2].plot(t, planned, lw=0.8, ls="--", color=colour)
+        shown += 1
     axes[2].set_ylabel("distance between robots (m)")
     axes[2].ticklabel_format(axis="y", useOffset=False)
     if shown:
