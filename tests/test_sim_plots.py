@@ -132,7 +132,7 @@ def test_line_styles_stay_distinct_for_small_fleets_and_plain_for_large_ones():
     assert {s["ls"] for s in plots._line_styles(30)} == {"-"}
 
 
-def test_paths_legend_explains_slots_footprints_and_the_stop(box_run, figure):
+def test_paths_legend_explains_slots_footprints_and_the_stop(box_run, plain_run, figure):
     fig = plots.paths_figure(box_run.simulation)
     figure(fig)
     (ax,) = fig.axes
@@ -140,11 +140,16 @@ def test_paths_legend_explains_slots_footprints_and_the_stop(box_run, figure):
     for label in ("R1", "R2", "slot (planned)", "footprint at start", "footprint at end", "stop"):
         assert label in labels
     assert "fault" not in labels and "contact" not in labels  # neither happened
+    # the box is taken away at 22 s: dashed, and the legend says what dashed means
+    assert "obstacle there part of the show" in labels and "obstacle" not in labels
     paths = {line.get_label(): line for line in ax.get_lines() if line.get_label() in ("R1", "R2")}
     assert paths["R1"].get_linewidth() > paths["R2"].get_linewidth()  # R1 shows under R2
     r1 = to_rgba(plots._colours(2)[0])
     stops = [line for line in ax.get_lines() if line.get_marker() == plots.STOP_MARKER["marker"]]
     assert stops and all(to_rgba(line.get_color()) == r1 for line in stops)
+    plain = plots.paths_figure(plain_run.simulation)
+    figure(plain)
+    assert not [t for t in _legend_texts(plain.axes[0]) if t.startswith("obstacle")]  # none
 
 
 def test_the_spectators_walk_has_direction_arrows(plan_7_1, figure):

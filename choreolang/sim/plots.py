@@ -257,6 +257,19 @@ def paths_figure(sim: Simulation) -> Any:
         handles.append(
             Line2D([], [], color="tab:purple", ls="-.", marker=">", ms=5, label="spectator's walk")
         )
+    always = [sim.world.presence_s(o.name) == ((0.0, math.inf),) for o in sim.world_state.obstacles]
+    if any(always):
+        handles.append(Patch(facecolor="0.35", alpha=0.8, edgecolor="black", label="obstacle"))
+    if not all(always):  # as `_draw_world` draws them
+        handles.append(
+            Patch(
+                facecolor="0.6",
+                alpha=0.8,
+                edgecolor="black",
+                ls="--",
+                label="obstacle there part of the show",
+            )
+        )
     if stopped:
         handles.append(Line2D([], [], color=grey, label="stop", **STOP_MARKER))
     if faulted.any():
