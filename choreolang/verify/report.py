@@ -240,7 +240,7 @@ def _plot_clearance(result: VerifyResult, path: Path) -> Path:
         ax.set_ylim(low, high)
     ax.set_xlim(float(t[0]), float(t[-1]) if t[-1] > t[0] else float(t[0]) + 1.0)
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper right", fontsize="small")
+    ax.legend(loc="best", fontsize="small")  # "upper right" hid the closest approaches
     fig.savefig(path)
     return path
 
