@@ -16,16 +16,35 @@ import codecs
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from choreolang import codes
 from choreolang.diagnostics import Code, Diagnostic
 from choreolang.source import SourceFile
+
+if TYPE_CHECKING:
+    from choreolang.compiler import LeaderMode
+    from choreolang.world import World
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "diagnostics.md"
 EXAMPLE_NAME = "example.choreo"
 FLEET_NAME = "fleet.toml"
 FLEET_CODES = frozenset({"C250", "C251", "C252", "C253"})
 BYTES_CODES = frozenset({"P001"})  # examples written with `\xNN` escapes for raw bytes
+BOX_AHEAD = """
+version = 1
+name = "box-ahead"
+[[obstacles]]
+name = "box"
+polygon = [[4.0, -0.3], [4.4, -0.3], [4.4, 0.3], [4.0, 0.3]]
+"""
+"""A world with a box 0.6 m wide, 4.0 to 4.4 m ahead of the formation's start, on its path:
+the world the examples of V202 and V203 assume."""
+EXAMPLE_WORLDS = {"V201": "thesis-room", "V202": BOX_AHEAD, "V203": BOX_AHEAD}
+"""The world (a named one or a world file's text) a verifier code's examples are checked in,
+as its explanation says."""
+EXAMPLE_LEADERS: dict[str, LeaderMode] = {"V301": "thesis"}
+"""The leader a code's examples are compiled with (else the smooth one)."""
 
 _STAGES = (
     (
@@ -64,8 +83,22 @@ def example_diagnostics(code: Code, text: str) -> tuple[SourceFile, tuple[Diagno
         fleet = load_fleet(SourceFile(FLEET_NAME, text))
         return fleet.source, fleet.diagnostics
     data = example_bytes(code, text)
-    result = (lint_bytes if code.code.startswith("L") else check_bytes)(EXAMPLE_NAME, data)
+    if code.code.startswith("L"):
+        result = lint_bytes(EXAMPLE_NAME, data)
+    else:
+        leader = EXAMPLE_LEADERS.get(code.code, "smooth")
+        result = check_bytes(EXAMPLE_NAME, data, world=example_world(code), leader=leader)
     return result.source, result.diagnostics
+
+
+def example_world(code: Code) -> World | None:
+    """The world `code`'s examples are checked in (`EXAMPLE_WORLDS`; None: the open floor)."""
+    from choreolang.world import load_world, parse_world
+
+    world = EXAMPLE_WORLDS.get(code.code)
+    if world is None:
+        return None
+    return parse_world(world, "example.toml") if "\n" in world else load_world(world)
 
 
 def example_bytes(code: Code, text: str) -> bytes:

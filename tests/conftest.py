@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from choreolang import cli
+from choreolang import cli, docs_gen
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
@@ -16,13 +16,7 @@ DATA = Path(__file__).resolve().parent / "data"
 
 # A world with a box 0.6 m wide, 4.0 to 4.4 m ahead of the formation's start, on its path (the
 # examples of V202 and V203 assume it).
-BOX_AHEAD = """
-version = 1
-name = "box-ahead"
-[[obstacles]]
-name = "box"
-polygon = [[4.0, -0.3], [4.4, -0.3], [4.4, 0.3], [4.0, 0.3]]
-"""
+BOX_AHEAD = docs_gen.BOX_AHEAD
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:

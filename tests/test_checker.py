@@ -266,6 +266,15 @@ def test_own_examples_fail_only_for_their_code_and_their_fix_is_clean(code: Code
         assert lint_source(SourceFile("t", code.good_example)).diagnostics == ()
 
 
+@pytest.mark.parametrize(
+    "code", [c for c in codes.REGISTRY.values() if c.bad_example], ids=lambda c: c.code
+)
+def test_the_docs_show_each_failing_example_reported(code: Code) -> None:
+    # docs/diagnostics.md runs the examples as docs_gen does: V201-V203 in the world and V301
+    # with the leader their explanations name (it showed "(nothing reported)" for them)
+    assert f"[{code.code}]: " in "\n".join(docs_gen._reported(code, code.bad_example))
+
+
 def test_docs_gen_check_mode(capsys: pytest.CaptureFixture[str]) -> None:
     assert docs_gen.main(["--check"]) == 0
 

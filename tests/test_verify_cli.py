@@ -15,7 +15,6 @@ from choreolang.pipeline import check_bytes
 from choreolang.source import SourceFile
 from choreolang.verify import verify_plan
 from choreolang.world import load_world
-from tests.conftest import BOX_AHEAD
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -138,16 +137,13 @@ def test_cli_report_notes_a_file_that_did_not_compile(tmp_path: Path, capsys) ->
 
 
 def _example_codes(code: str, text: str) -> set[str]:
-    """What the verifier reports on a code's example, in the setting its explanation names."""
-    from choreolang.world import parse_world
+    """What the verifier reports on a code's example, in the setting its explanation names
+    (docs_gen's, which docs/diagnostics.md shows: V301 with the thesis's leader, V201-V203 in
+    their worlds)."""
+    from choreolang import codes, docs_gen
 
-    # V301 is reported for the thesis's leader (`choreo check --leader thesis`); the smooth one
-    # is the fix
-    leader = "thesis" if code == "V301" else "smooth"
-    box = parse_world(BOX_AHEAD)
-    world = {"V201": load_world("thesis-room"), "V202": box, "V203": box}.get(code)
-    result = check_bytes("example.choreo", text.encode(), world=world, leader=leader)
-    return {d.code for d in result.diagnostics}
+    _, diagnostics = docs_gen.example_diagnostics(codes.REGISTRY[code], text)
+    return {d.code for d in diagnostics}
 
 
 @pytest.mark.parametrize("code", ["V101", "V201", "V202", "V203", "V301"])
