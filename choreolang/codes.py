@@ -886,6 +886,19 @@ STOPS_FOR_OBSTACLE = _register(
     _PAIR + "row R1,R2 0 1.2\nmove 3.2 0\n",
     _PAIR + "row R1,R2 0 1.2\nmove 2 0\n",
 )
+WORLD_UNKNOWN_ROBOT = _register(
+    "V204",
+    "world-unknown-robot",
+    _E,
+    "The world file names a robot that the show does not have.",
+    "A world's `lidar_dropout` event names the robot whose LIDAR goes silent, and "
+    "`network.clock_offsets_s` the robots whose clocks are off; a robot the scenario's "
+    "`robots` line does not have is a world written for another show (`choreo simulate` "
+    "refuses it). Name a robot of this show, or add the robot. (The examples assume a world "
+    "with a `lidar_dropout` event for R3.)",
+    _PAIR + "row R1,R2 0 1.2\nmove 2 0\n",
+    "robots R1 R2 R3\nrow R1,R2,R3 0 1.2\nmove 2 0\n",
+)
 EXCEEDS_LIMITS = _register(
     "V301",
     "exceeds-limits",

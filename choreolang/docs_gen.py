@@ -40,7 +40,21 @@ polygon = [[4.0, -0.3], [4.4, -0.3], [4.4, 0.3], [4.0, 0.3]]
 """
 """A world with a box 0.6 m wide, 4.0 to 4.4 m ahead of the formation's start, on its path:
 the world the examples of V202 and V203 assume."""
-EXAMPLE_WORLDS = {"V201": "thesis-room", "V202": BOX_AHEAD, "V203": BOX_AHEAD}
+R3_LIDAR_DROPOUT = """
+version = 1
+name = "r3-lidar-dropout"
+[[events]]
+t_s = 2.0
+kind = "lidar_dropout"
+robot = "R3"
+"""
+"""A world in which R3's LIDAR goes silent at show time 2 s (the examples of V204)."""
+EXAMPLE_WORLDS = {
+    "V201": "thesis-room",
+    "V202": BOX_AHEAD,
+    "V203": BOX_AHEAD,
+    "V204": R3_LIDAR_DROPOUT,
+}
 """The world (a named one or a world file's text) a verifier code's examples are checked in,
 as its explanation says."""
 EXAMPLE_LEADERS: dict[str, LeaderMode] = {"V301": "thesis"}

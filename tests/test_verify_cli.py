@@ -146,7 +146,7 @@ def _example_codes(code: str, text: str) -> set[str]:
     return {d.code for d in diagnostics}
 
 
-@pytest.mark.parametrize("code", ["V101", "V201", "V202", "V203", "V301"])
+@pytest.mark.parametrize("code", ["V101", "V201", "V202", "V203", "V204", "V301"])
 def test_each_verifier_code_example_fails_and_its_fix_passes(code: str) -> None:
     from choreolang import codes
 

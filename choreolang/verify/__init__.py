@@ -42,12 +42,13 @@ from choreolang.verify.diagnose import (
     lane_stop_diagnostic,
     limit_diagnostic,
     more_note,
+    world_robot_diagnostic,
 )
 from choreolang.verify.feasibility import QUANTITIES, Peak, RobotFeasibility, feasibility
 from choreolang.verify.footprint import Array
 from choreolang.verify.lanes import LaneStop, predict_lane_stops
 from choreolang.verify.samples import sample_fleet, time_grid
-from choreolang.world import World
+from choreolang.world import World, WorldError
 
 if TYPE_CHECKING:
     from choreolang.compiler import CompileResult
@@ -264,6 +265,11 @@ def verify_plan(
     diagnostics = _diagnostics(
         instructions, conflicts, violations, lane_stops, all_stops, peaks, margin_m
     )
+    if world is not None:
+        try:
+            world.check_robots(plan.roles)
+        except WorldError as error:  # what `choreo simulate` refuses the world for
+            diagnostics.append(world_robot_diagnostic(program, error))
     series = ClearanceSeries(
         t_s=pairs.series_t,
         closest_m=pairs.closest_m,

@@ -25,6 +25,7 @@ from choreolang.ast import Program
 from choreolang.diagnostics import Diagnostic, Label
 from choreolang.source import SourceFile, Span
 from choreolang.verify.lanes import POSITION_SLACK_M, SPEED_SLACK_M_S, LaneStop
+from choreolang.world import WorldError
 
 MAX_REPORTED = 20  # per kind; the rest are counted in a note (the report lists them all)
 
@@ -306,6 +307,19 @@ def arena_diagnostic(
     x, y = position
     notes = [f"at {_t(t_closest)} {robot} is at ({x:.2f}, {y:.2f}) in the world"]
     return code.at(instructions.span(event), message, label=label, hint=hint, notes=notes)
+
+
+def world_robot_diagnostic(program: Program | None, error: WorldError) -> Diagnostic:
+    """V204: the world names a robot the show does not have (`World.check_robots`'s error),
+    at the `robots` line."""
+    span = program.robots.span if program is not None else Span(0, 0)
+    return codes.WORLD_UNKNOWN_ROBOT.at(
+        span,
+        f"the world names a robot this show does not have: {error}",
+        label="the show's robots",
+        hint="name one of these robots in the world file, or add the robot here "
+        "(`choreo simulate` refuses the world for this show)",
+    )
 
 
 def lane_stop_diagnostic(instructions: Instructions, stop: LaneStop) -> Diagnostic:
