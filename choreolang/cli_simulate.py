@@ -178,7 +178,10 @@ def _run_simulate(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         return _error(f"cannot create '{out}': {error.strerror or error}")
-    on_step = _live(sim) if args.realtime else None
+    try:
+        on_step = _live(sim) if args.realtime else None
+    except plots.NoWindow as error:
+        return _error(f"--realtime: {error}; run without it and look at the plots it writes")
     try:
         with _progress(sim) as progress:
             sim.run(progress=progress, on_step=on_step)

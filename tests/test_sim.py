@@ -368,6 +368,16 @@ def test_choreo_simulate_usage_errors_exit_2(plan_file, tmp_path, capsys, monkey
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert main(["simulate", str(plan_file), "--out", str(tmp_path), "--realtime"]) == 2
     assert "--realtime needs a display" in capsys.readouterr().err
+    # a display that matplotlib cannot use (no server there, no Tk): it ran on at real time
+    # with no window and two UserWarnings
+    from choreolang.sim import plots as sim_plots
+
+    monkeypatch.setenv("DISPLAY", ":99")
+    drawing_only = sim_plots._pyplot
+    monkeypatch.setattr(sim_plots, "_pyplot", lambda backend="Agg": drawing_only("Agg"))
+    assert main(["simulate", str(plan_file), "--out", str(tmp_path), "--realtime"]) == 2
+    err = capsys.readouterr().err
+    assert "--realtime: matplotlib can open no window here (its backend is agg)" in err.lower()
     assert main(["simulate", str(plan_file), "--out", str(tmp_path), "--seed", "-5"]) == 2
     err = capsys.readouterr().err
     assert "the seed must be a whole number ≥ 0, got -5" in err and "Traceback" not in err

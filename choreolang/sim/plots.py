@@ -621,11 +621,26 @@ def write_animation(
     return out
 
 
+NON_INTERACTIVE = frozenset({"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"})
+"""matplotlib's backends that draw into files only: no window."""
+
+
+class NoWindow(RuntimeError):
+    """A live view cannot open a window here."""
+
+
 class LiveView:
-    """A window that shows the run as it happens (`choreo simulate --realtime`)."""
+    """A window that shows the run as it happens (`choreo simulate --realtime`); NoWindow
+    where matplotlib has only a non-interactive backend."""
 
     def __init__(self, sim: Simulation) -> None:
         plt = _pyplot(backend="")
+        backend = str(plt.get_backend())
+        if backend.lower() in NON_INTERACTIVE:
+            raise NoWindow(
+                f"matplotlib can open no window here (its backend is {backend}): no display "
+                "server answered, or no GUI toolkit such as Tk (python3-tk) is installed"
+            )
         self.plt = plt
         self.sim = sim
         self.fig, self.ax = plt.subplots(figsize=(7, 7))
