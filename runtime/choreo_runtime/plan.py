@@ -555,7 +555,7 @@ def _read(source: Any) -> Tuple[Any, str]:
                 data = handle.read()
         except OSError as exc:
             raise PlanError(
-                "cannot read plan file {}: {}".format(os.fspath(source), exc.strerror or exc)
+                "{}: cannot read the plan file: {}".format(os.fspath(source), exc.strerror or exc)
             ) from None
         return _parse(data), "the file says"
     raise PlanError(

@@ -1027,7 +1027,8 @@ def test_broken_files_are_refused_with_a_clear_message(data, message):
 
 
 def test_wrong_sources_are_refused_with_a_hint(tmp_path):
-    with pytest.raises(PlanError, match=r"cannot read plan file .*missing\.json"):
+    # the path once (it was "missing.json: cannot read plan file missing.json: ...")
+    with pytest.raises(PlanError, match=r"^\S*missing\.json: cannot read the plan file: No such"):
         load_plan(tmp_path / "missing.json")
     with pytest.raises(PlanError, match=r"looks like JSON text — pass it as bytes"):
         load_plan('{"format": "choreo-plan"}')
