@@ -304,7 +304,7 @@ def test_clock_offsets_for_unknown_robots_and_unknown_controllers_are_refused(pl
         simulate(plan_7_1, room, config=SimConfig(clock_offsets_s={"R9": 0.0}))
     with pytest.raises(SimulationError, match="unknown controller 'pid'"):
         simulate(plan_7_1, room, controller="pid")
-    for seed in (-1, 1.5, True):  # numpy would raise its own ValueError for -1
+    for seed in (-1, 1.5, True, np.int64(-1)):  # numpy would raise its own ValueError for -1
         with pytest.raises(SimulationError, match="the seed must be a whole number ≥ 0, got"):
             simulate(plan_7_1, room, seed=seed)
 

@@ -230,7 +230,7 @@ class Simulation:
         seed: int = 0,
         config: SimConfig | None = None,
     ) -> None:
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
             raise SimulationError(f"the seed must be a whole number ≥ 0, got {seed!r}")
         self.plan = plan
         self.world = world
