@@ -44,7 +44,9 @@ def add_parser(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         default="tracking",
         help="the robots' follower (default: tracking)",
     )
-    simulate.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    simulate.add_argument(
+        "--seed", type=int, default=0, help="random seed, a whole number ≥ 0 (default: 0)"
+    )
     simulate.add_argument(
         "--workers",
         metavar="N|auto",
