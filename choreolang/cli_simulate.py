@@ -10,7 +10,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 EXIT_OK = 0
-EXIT_FAILED = 1  # a collision, or a robot that failed (error state, refused, never started)
+EXIT_FAILED = 1  # a collision, a robot that failed (error state, refused, never started), a
+# simulation that could not go on (a worker process that died or stopped answering)
 EXIT_USAGE = 2
 
 CONTROLLERS = ("tracking", "thesis")
@@ -27,7 +28,8 @@ def add_parser(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "robots — each one running the robots' own runtime — with LIDAR, obstacles, "
         "spectators and a network, much faster than real time. Writes DIR/metrics.json, "
         "DIR/paths.png, DIR/speeds.png and an animation. Exit 0: it ran and nothing collided; "
-        "1: a collision or a robot that failed; 2: usage or input errors.",
+        "1: a collision, a robot that failed or a run that could not go on (a worker process "
+        "died); 2: usage or input errors.",
     )
     simulate.add_argument("file", metavar="FILE|PLAN", help="a .choreo scenario or a plan .json")
     simulate.add_argument(
@@ -42,7 +44,9 @@ def add_parser(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         default="tracking",
         help="the robots' follower (default: tracking)",
     )
-    simulate.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    simulate.add_argument(
+        "--seed", type=int, default=0, help="random seed, a whole number ≥ 0 (default: 0)"
+    )
     simulate.add_argument(
         "--workers",
         metavar="N|auto",
@@ -112,11 +116,8 @@ def _compile(path: str, fleet: str | None = None) -> Any:
     """Check and compile a scenario (the stages `choreo compile` runs); the plan or an exit."""
     from choreo_runtime.plan import PlanError, load_plan
 
-    from choreolang import timeline
-    from choreolang.cli import _emit, _read
+    from choreolang.cli import _check_one, _emit, _read
     from choreolang.cli_lint import load_fleet_option
-    from choreolang.compiler import compile_program
-    from choreolang.pipeline import check_bytes
     from choreolang.render import FileReport
 
     models, fleet_report, fleet_ok = load_fleet_option(fleet)
@@ -129,15 +130,12 @@ def _compile(path: str, fleet: str | None = None) -> Any:
     data = _read(path)
     if data is None:
         return EXIT_USAGE
-    checked = check_bytes(path, data, models)
-    if checked.has_errors or checked.program is None:
+    checked = _check_one(path, data, models=models)  # an internal error is an E001
+    compiled = checked.compiled
+    if checked.has_errors or compiled is None or compiled.plan is None:
         _emit([FileReport(checked.source, checked.diagnostics)], "human", "auto", sys.stderr)
-        return EXIT_FAILED
-    show, _ = timeline.build(checked.program)
-    compiled = compile_program(checked.source, checked.program, show, models=models)
-    if compiled.plan is None:
-        _emit([FileReport(checked.source, compiled.diagnostics)], "human", "auto", sys.stderr)
-        return EXIT_FAILED
+        internal = any(d.code.startswith("E") for d in checked.diagnostics)
+        return EXIT_USAGE if internal else EXIT_FAILED  # as `choreo compile`
     try:
         return load_plan(compiled.plan)
     except PlanError as error:
@@ -154,6 +152,13 @@ def _run_simulate(args: argparse.Namespace) -> int:
         return _error(
             "--realtime needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); run "
             "without it and look at the plots and the animation it writes"
+        )
+    from choreolang.sim import plots
+
+    if args.animation == "mp4" and not plots.has_ffmpeg():
+        return _error(
+            "--animation mp4 needs ffmpeg, which is not installed here (not on the PATH); "
+            "use --animation gif (the default) or none"
         )
     plan = _load(args.file, args.fleet)
     if isinstance(plan, int):
@@ -175,21 +180,28 @@ def _run_simulate(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         return _error(f"cannot create '{out}': {error.strerror or error}")
-    on_step = _live(sim) if args.realtime else None
+    try:
+        on_step = _live(sim) if args.realtime else None
+    except plots.NoWindow as error:
+        return _error(f"--realtime: {error}; run without it and look at the plots it writes")
     try:
         with _progress(sim) as progress:
             sim.run(progress=progress, on_step=on_step)
-    except SimulationError as error:  # a worker process failed
-        return _error(str(error))
+    except SimulationError as error:  # a worker process failed: the run could not go on
+        print(f"choreo: error: the simulation failed: {error}", file=sys.stderr)
+        return EXIT_FAILED
     from choreolang.sim import SimResult
 
     result = SimResult(sim_metrics.compute(sim), sim)
-    result.write(out, animation=False)
-    if args.animation != "none":
-        from choreolang.sim import plots
-
-        plots.write_animation(sim, out, mp4=args.animation == "mp4")
-    _summary(result, out, "" if args.animation == "none" else f", animation.{args.animation}")
+    try:
+        result.write(out, animation=False)
+        animation = ""
+        if args.animation != "none":
+            written = plots.write_animation(sim, out, mp4=args.animation == "mp4")
+            animation = f", {written.name}"
+    except OSError as error:
+        return _error(f"cannot write into '{out}': {error.strerror or error}")
+    _summary(result, out, animation)
     return EXIT_OK if result.ok else EXIT_FAILED
 
 

@@ -678,7 +678,9 @@ FLEET_BAD_VALUE = _register(
     "Every figure of a model is a positive number in the unit its key names (metres, m/s, "
     "rad/s, m/s², rad/s²), and at most: 10 m long or wide, 10 m/s, 4π rad/s (two turns a "
     "second), 20 m/s², 100 rad/s². Beyond that it is not a robot of a show on a floor, and "
-    "the verifier's work grows with how fast robots move and turn.",
+    "the verifier's work grows with how fast robots move and turn. It is at least: 0.05 m "
+    "long or wide, 0.05 m/s, 0.1 rad/s, 0.05 m/s², 0.1 rad/s² (below that it is a typo: a "
+    "plan keeps nine decimals).",
     "[models.husky]\nv_max_m_s = -0.8\n",
     "[models.husky]\nv_max_m_s = 0.8\n",
 )
@@ -883,6 +885,19 @@ STOPS_FOR_OBSTACLE = _register(
     "formation's start, on its path.)",
     _PAIR + "row R1,R2 0 1.2\nmove 3.2 0\n",
     _PAIR + "row R1,R2 0 1.2\nmove 2 0\n",
+)
+WORLD_UNKNOWN_ROBOT = _register(
+    "V204",
+    "world-unknown-robot",
+    _E,
+    "The world file names a robot that the show does not have.",
+    "A world's `lidar_dropout` event names the robot whose LIDAR goes silent, and "
+    "`network.clock_offsets_s` the robots whose clocks are off; a robot the scenario's "
+    "`robots` line does not have is a world written for another show (`choreo simulate` "
+    "refuses it). Name a robot of this show, or add the robot. (The examples assume a world "
+    "with a `lidar_dropout` event for R3.)",
+    _PAIR + "row R1,R2 0 1.2\nmove 2 0\n",
+    "robots R1 R2 R3\nrow R1,R2,R3 0 1.2\nmove 2 0\n",
 )
 EXCEEDS_LIMITS = _register(
     "V301",

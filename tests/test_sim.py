@@ -304,6 +304,9 @@ def test_clock_offsets_for_unknown_robots_and_unknown_controllers_are_refused(pl
         simulate(plan_7_1, room, config=SimConfig(clock_offsets_s={"R9": 0.0}))
     with pytest.raises(SimulationError, match="unknown controller 'pid'"):
         simulate(plan_7_1, room, controller="pid")
+    for seed in (-1, 1.5, True, np.int64(-1)):  # numpy would raise its own ValueError for -1
+        with pytest.raises(SimulationError, match="the seed must be a whole number ≥ 0, got"):
+            simulate(plan_7_1, room, seed=seed)
 
 
 # --- the command line -----------------------------------------------------------------------
@@ -330,7 +333,9 @@ def test_choreo_simulate_writes_metrics_plots_and_an_animation(plan_file, tmp_pa
     assert metrics["speedup"] > 1.0
     for name in ("paths.png", "speeds.png", "animation.gif"):
         assert (out / name).stat().st_size > 10_000
-    assert "× real time" in capsys.readouterr().out
+    said = capsys.readouterr().out
+    assert "× real time" in said
+    assert f"wrote {out}/: metrics.json, paths.png, speeds.png, animation.gif" in said
 
 
 def test_choreo_simulate_exits_1_when_a_robot_fails(plan_file, tmp_path, capsys):
@@ -363,6 +368,36 @@ def test_choreo_simulate_usage_errors_exit_2(plan_file, tmp_path, capsys, monkey
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert main(["simulate", str(plan_file), "--out", str(tmp_path), "--realtime"]) == 2
     assert "--realtime needs a display" in capsys.readouterr().err
+    # a display that matplotlib cannot use (no server there, no Tk): it ran on at real time
+    # with no window and two UserWarnings
+    from choreolang.sim import plots as sim_plots
+
+    monkeypatch.setenv("DISPLAY", ":99")
+    drawing_only = sim_plots._pyplot
+    monkeypatch.setattr(sim_plots, "_pyplot", lambda backend="Agg": drawing_only("Agg"))
+    assert main(["simulate", str(plan_file), "--out", str(tmp_path), "--realtime"]) == 2
+    err = capsys.readouterr().err
+    assert "--realtime: matplotlib can open no window here (its backend is agg)" in err.lower()
+    assert main(["simulate", str(plan_file), "--out", str(tmp_path), "--seed", "-5"]) == 2
+    err = capsys.readouterr().err
+    assert "the seed must be a whole number ≥ 0, got -5" in err and "Traceback" not in err
+    # without ffmpeg an MP4 is refused, not a GIF written and called animation.mp4
+    from choreolang.sim import plots
+
+    monkeypatch.setattr(plots, "has_ffmpeg", lambda: False)
+    assert main(["simulate", str(plan_file), "--out", str(tmp_path), "--animation", "mp4"]) == 2
+    assert "--animation mp4 needs ffmpeg" in capsys.readouterr().err
+    assert not (tmp_path / "metrics.json").exists()
+
+
+def test_choreo_simulate_says_when_it_cannot_write_its_files(plan_file, tmp_path, capsys):
+    out = tmp_path / "run"
+    (out / "speeds.png").mkdir(parents=True)  # a directory where a plot goes
+    args = ["simulate", str(plan_file), "--out", str(out), "--animation", "none"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert f"choreo: error: cannot write into '{out}': Is a directory" in err
+    assert "Traceback" not in err
 
 
 def test_choreo_simulate_compiles_a_scenario_or_says_it_cannot(tmp_path, capsys):
@@ -386,3 +421,42 @@ def test_choreo_simulate_compiles_a_scenario_or_says_it_cannot(tmp_path, capsys)
     else:
         assert code == 2
         assert "no compiler yet" in capsys.readouterr().err
+
+
+def test_choreo_simulate_reports_a_scenario_it_cannot_compile_as_check_does(
+    tmp_path, capsys, monkeypatch
+):
+    # errors: exit 1 with the diagnostics; a bug inside choreo: its E001 and exit 2, as for
+    # `choreo compile` (it was a traceback: simulate compiled a second time, unguarded)
+    scenario = tmp_path / "s.choreo"
+    scenario.write_text("robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0 nowhere\n")
+    args = ["simulate", str(scenario), "--out", str(tmp_path / "run"), "--animation", "none"]
+    assert main(args) == 1
+    assert "error[C" in capsys.readouterr().err
+    import choreolang.compiler
+
+    def explode(*args, **kwargs):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(choreolang.compiler, "compile_cached", explode)
+    scenario.write_text("robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0\n")
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "error[E001]: internal error: RuntimeError: boom" in err and "Traceback" not in err
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_collision_before_the_start_says_so(plan_7_1):
+    # robots placed in a box: they touch it while the start is being agreed (negative show time)
+    from choreolang.world import parse_world
+
+    boxed = parse_world(
+        "version = 1\n[[obstacles]]\nname = 'box'\n"
+        "polygon = [[-1.5, -1.5], [1.5, -1.5], [1.5, 1.5], [-1.5, 1.5]]\n"
+    )
+    result = simulate(plan_7_1, boxed, seed=1)
+    first = result.metrics["collisions"][0]
+    assert first["t"] < 0
+    assert result.failures[0].startswith(
+        f"collision at t = {first['t']} s (show time: before the agreed start): "
+    )

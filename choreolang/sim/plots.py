@@ -4,8 +4,7 @@ commanded speeds and the distances over time (like fig. 7.5), and an animation.
 matplotlib is imported only here, with the Agg backend unless a live view asked for another:
 simulating needs no display. Files go directly into the output directory: `paths.png`,
 `speeds.png`, and `animation.gif` (Pillow, which comes with matplotlib) or `animation.mp4`
-where ffmpeg is installed and asked for (the GIF is written with Pillow, which comes with
-matplotlib).
+where ffmpeg is installed and asked for (`has_ffmpeg`; else the GIF).
 """
 
 from __future__ import annotations
@@ -26,6 +25,11 @@ PATHS_PNG = "paths.png"
 SPEEDS_PNG = "speeds.png"
 ANIMATION_GIF = "animation.gif"
 ANIMATION_MP4 = "animation.mp4"
+
+
+def has_ffmpeg() -> bool:
+    """Whether an MP4 animation can be written here (ffmpeg on the PATH)."""
+    return shutil.which("ffmpeg") is not None
 
 
 def _pyplot(backend: str = "Agg") -> Any:
@@ -253,6 +257,19 @@ def paths_figure(sim: Simulation) -> Any:
         handles.append(
             Line2D([], [], color="tab:purple", ls="-.", marker=">", ms=5, label="spectator's walk")
         )
+    always = [sim.world.presence_s(o.name) == ((0.0, math.inf),) for o in sim.world_state.obstacles]
+    if any(always):
+        handles.append(Patch(facecolor="0.35", alpha=0.8, edgecolor="black", label="obstacle"))
+    if not all(always):  # as `_draw_world` draws them
+        handles.append(
+            Patch(
+                facecolor="0.6",
+                alpha=0.8,
+                edgecolor="black",
+                ls="--",
+                label="obstacle there part of the show",
+            )
+        )
     if stopped:
         handles.append(Line2D([], [], color=grey, label="stop", **STOP_MARKER))
     if faulted.any():
@@ -280,11 +297,58 @@ def _save(fig: Any, path: Path) -> Path:
     return path
 
 
+PAIR_LINES = 8
+"""The most robot pairs whose distance `speeds_figure` draws (Dark2 has 8 colours)."""
+
+
+def formation_pairs(
+    leaders: NDArray[Any], slots: NDArray[Any], started: NDArray[Any], most: int = PAIR_LINES
+) -> list[tuple[tuple[int, int], NDArray[Any]]]:
+    """The robot pairs (i < j) whose distance the speeds plot draws, each with when the two
+    share a formation — `leaders` (T, R) the leader each follows, `slots` (T, R, 3) where
+    they should be, `started` (T,): every pair that ever shares one when there are at most
+    `most`; else each robot's nearest neighbour (by planned distance) in each formation it
+    is in, one pair of every formation before a second of any, at most `most`. (The first
+    pairs by index would leave a formation of later robots out: the split columns of
+    examples/six-split-merge.choreo but the first.)"""
+    robots = leaders.shape[1]
+    together: dict[tuple[int, int], NDArray[Any]] = {}
+    for i in range(robots):
+        for j in range(i + 1, robots):
+            mask = started & (leaders[:, i] == leaders[:, j])
+            if mask.any():
+                together[(i, j)] = mask
+    if len(together) <= most:
+        return list(together.items())
+    per_formation: list[list[tuple[int, int]]] = []
+    for code in dict.fromkeys(leaders[started].ravel().tolist()):  # in order of appearance
+        on = started[:, None] & (leaders == code)
+        members = [i for i in range(robots) if on[:, i].any()]
+        pairs: list[tuple[int, int]] = []
+        for i in members:
+            nearest = None
+            for j in members:
+                both = on[:, i] & on[:, j]
+                if j == i or not both.any():
+                    continue
+                gap = float(np.median(np.hypot(*(slots[both, i, :2] - slots[both, j, :2]).T)))
+                if nearest is None or gap < nearest[0]:
+                    nearest = (gap, (min(i, j), max(i, j)))
+            if nearest is not None and nearest[1] not in pairs:
+                pairs.append(nearest[1])
+        per_formation.append(pairs)
+    chosen: list[tuple[int, int]] = []
+    for pair in itertools.chain.from_iterable(itertools.zip_longest(*per_formation)):
+        if pair is not None and pair not in chosen and len(chosen) < most:
+            chosen.append(pair)
+    return [(pair, together[pair]) for pair in chosen]
+
+
 def speeds_figure(sim: Simulation) -> Any:
     """Over show time (the simulation clock from the agreed start, running on through formation
     holds, which are shaded): commanded v and ω per robot, with each robot's obstacle stops
-    marked in its colour; the distance of each formation pair against its planned distance
-    (the thesis measure); each robot's distance from its slot."""
+    marked in its colour; the distance of formation pairs (`formation_pairs`) against their
+    planned distance (the thesis measure); each robot's distance from its slot."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
@@ -338,26 +402,21 @@ def speeds_figure(sim: Simulation) -> Any:
             bbox_to_anchor=(0.0, 1.0),
             frameon=False,
         )
-    # Formation pairs: the nearest neighbour of each robot within its formation (a handful
-    # of lines however large the fleet).
+    # Formation pairs: a handful of lines however large the fleet (`formation_pairs`).
     leaders = leader_codes(sim, np.repeat(plan_t[:, None], len(roles), axis=1))
     import matplotlib
 
     pair_colours = matplotlib.colormaps["Dark2"]
     shown = 0
-    for i in range(len(roles)):
-        for j in range(i + 1, len(roles)):
-            together = started & (leaders[:, i] == leaders[:, j])
-            if not together.any() or shown >= 6:
-                continue
-            actual = np.hypot(*(poses[:, i, :2] - poses[:, j, :2]).T)
-            planned = np.hypot(*(slots[:, i, :2] - slots[:, j, :2]).T)
-            actual = np.where(together, actual, np.nan)
-            planned = np.where(together, planned, np.nan)
-            colour = pair_colours(shown)
-            axes[2].plot(t, actual, lw=1.2, color=colour, label=f"{roles[i]}–{roles[j]}")
-            axes[2].plot(t, planned, lw=0.8, ls="--", color=colour)
-            shown += 1
+    for (i, j), together in formation_pairs(leaders, slots, started):
+        actual = np.hypot(*(poses[:, i, :2] - poses[:, j, :2]).T)
+        planned = np.hypot(*(slots[:, i, :2] - slots[:, j, :2]).T)
+        actual = np.where(together, actual, np.nan)
+        planned = np.where(together, planned, np.nan)
+        colour = pair_colours(shown)
+        axes[2].plot(t, actual, lw=1.2, color=colour, label=f"{roles[i]}–{roles[j]}")
+        axes[2].plot(t, planned, lw=0.8, ls="--", color=colour)
+        shown += 1
     axes[2].set_ylabel("distance between robots (m)")
     axes[2].ticklabel_format(axis="y", useOffset=False)
     if shown:
@@ -491,7 +550,8 @@ def write_animation(
     max_frames: int = 240,
     mp4: bool = False,
 ) -> Path:
-    """An animation of the run from above: GIF (Pillow), or MP4 when `mp4` and ffmpeg exist.
+    """An animation of the run from above: GIF (Pillow), or MP4 when `mp4` and ffmpeg exist
+    (`has_ffmpeg`); the file written.
 
     One frame per `seconds_per_frame` of simulated time (fewer for long runs: at most
     `max_frames`), played at `fps`.
@@ -533,7 +593,7 @@ def write_animation(
             bool(held[k]),
         )
 
-    if mp4 and shutil.which("ffmpeg"):
+    if mp4 and has_ffmpeg():
         anim = animation.FuncAnimation(fig, update, frames=frames, blit=False)
         out = out_dir / ANIMATION_MP4
         anim.save(str(out), writer=animation.FFMpegWriter(fps=fps))
@@ -561,11 +621,26 @@ def write_animation(
     return out
 
 
+NON_INTERACTIVE = frozenset({"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"})
+"""matplotlib's backends that draw into files only: no window."""
+
+
+class NoWindow(RuntimeError):
+    """A live view cannot open a window here."""
+
+
 class LiveView:
-    """A window that shows the run as it happens (`choreo simulate --realtime`)."""
+    """A window that shows the run as it happens (`choreo simulate --realtime`); NoWindow
+    where matplotlib has only a non-interactive backend."""
 
     def __init__(self, sim: Simulation) -> None:
         plt = _pyplot(backend="")
+        backend = str(plt.get_backend())
+        if backend.lower() in NON_INTERACTIVE:
+            raise NoWindow(
+                f"matplotlib can open no window here (its backend is {backend}): no display "
+                "server answered, or no GUI toolkit such as Tk (python3-tk) is installed"
+            )
         self.plt = plt
         self.sim = sim
         self.fig, self.ax = plt.subplots(figsize=(7, 7))

@@ -890,6 +890,8 @@ MALFORMED = [
     ),
     (_set(["robots", "R 1"], dict(SIM2D)), r"^robots\.R 1: role name 'R 1' must be"),
     (_set(["duration"], True), r"^duration: expected a number, got a boolean"),
+    # a typo, not a show: the runtime would prepare stop lanes for 1e300 s (was a ValueError)
+    (_set(["duration"], 1e300), r"^duration: must be at most 86400\.0, got 1e\+300"),
     (
         _set(["leaders", 0, "samples", 3, 1], float("nan")),
         r"^leaders\[0\]\.samples\[3\]\[1\]: nan is not allowed in a plan",
@@ -1025,7 +1027,8 @@ def test_broken_files_are_refused_with_a_clear_message(data, message):
 
 
 def test_wrong_sources_are_refused_with_a_hint(tmp_path):
-    with pytest.raises(PlanError, match=r"cannot read plan file .*missing\.json"):
+    # the path once (it was "missing.json: cannot read plan file missing.json: ...")
+    with pytest.raises(PlanError, match=r"^\S*missing\.json: cannot read the plan file: No such"):
         load_plan(tmp_path / "missing.json")
     with pytest.raises(PlanError, match=r"looks like JSON text — pass it as bytes"):
         load_plan('{"format": "choreo-plan"}')
