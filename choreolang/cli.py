@@ -166,7 +166,7 @@ def _run_check(args: argparse.Namespace) -> int:
         for result in results:
             if result.compiled is not None and result.compiled.plan is not None:
                 cli_compile.print_timeline(
-                    result.compiled, result.source.name, args.color, sys.stdout
+                    result.compiled, result.source.name, args.color, cli_compile.timeline_out(args)
                 )
         _emit_summary(reports, args.format, args.color, sys.stdout)
     io_failed |= not cli_verify.write_reports(args, results)

@@ -54,7 +54,8 @@ def add_leader_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--timeline",
         action="store_true",
-        help="print each formation's instructions with start, end and duration",
+        help="print each formation's instructions with start, end and duration (on stderr "
+        "with --format json or -o -)",
     )
 
 
@@ -101,8 +102,17 @@ def run_compile(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
     if args.timeline:
-        print_timeline(compiled, name, args.color, sys.stderr if to_stdout else sys.stdout)
+        print_timeline(compiled, name, args.color, timeline_out(args))
     return EXIT_OK
+
+
+def timeline_out(args: argparse.Namespace) -> Any:
+    """Where `--timeline` prints its table: stdout, unless stdout carries the plan (`-o -`)
+    or the JSON diagnostics (`--format json`: one JSON document, a human table after it
+    would break every reader)."""
+    if getattr(args, "output", None) == "-" or args.format == "json":
+        return sys.stderr
+    return sys.stdout
 
 
 def _write(path: str, plan: dict[str, Any]) -> bool:

@@ -3,6 +3,8 @@ padding after a timeline's title."""
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from tests.conftest import EXAMPLES
@@ -32,3 +34,18 @@ def test_without_timeline_the_summary_still_closes_the_output(
 ) -> None:
     code, out, _ = run(["check", "--color", "never", *FILES], capsys)
     assert code == 0 and out.splitlines() == ["checked 2 files: no problems found"]
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["check", *FILES], ["compile", FILES[1]]],
+    ids=["check", "compile"],
+)
+def test_with_json_diagnostics_the_timeline_goes_to_stderr(
+    argv: list[str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    """stdout stays one JSON document (it was the JSON, then the human table)."""
+    code, out, err = run([argv[0], "--timeline", "--format", "json", *argv[1:]], capsys)
+    assert code == 0
+    assert json.loads(out) == []
+    assert ".choreo: " in err and "duration" in err
