@@ -205,7 +205,8 @@ def _emit_summary(reports: list[FileReport], fmt: str, color: str, out: TextIO) 
     if fmt != "human" or not reports:
         return
     text, style = render.summary_line(reports)
-    _console(color, out).print(text, style=style, highlight=False)
+    # plain text: no markup or emoji codes to look for (rich's emoji table is a big import)
+    _console(color, out).print(text, style=style, highlight=False, markup=False, emoji=False)
 
 
 def _console(color: str, out: TextIO) -> Any:

@@ -10,10 +10,10 @@ block structure (robots line, optional groups block, body) by `_assemble`.
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import re
 from dataclasses import dataclass
 from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -57,12 +57,13 @@ class ParseResult:
 
 def grammar_text() -> str:
     """The text of grammar/choreo.lark (shipped inside the package as choreolang/grammar)."""
-    try:
-        return resources.files("choreolang.grammar").joinpath(GRAMMAR_FILE).read_text("utf-8")
-    except (ModuleNotFoundError, FileNotFoundError):  # running from a source tree
-        return (Path(__file__).resolve().parent.parent / "grammar" / GRAMMAR_FILE).read_text(
-            "utf-8"
-        )
+    # found, not imported through importlib.resources: that import costs every check a few ms
+    spec = importlib.util.find_spec("choreolang.grammar")
+    if spec is not None and spec.origin is not None:
+        directory = Path(spec.origin).parent
+    else:  # running from a source tree that is not installed
+        directory = Path(__file__).resolve().parent.parent / "grammar"
+    return (directory / GRAMMAR_FILE).read_text("utf-8")
 
 
 def parse(source: SourceFile) -> ParseResult:

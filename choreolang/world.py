@@ -26,11 +26,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
-
 WORLD_VERSION = 1
 """The world file version this choreo reads."""
 
@@ -287,6 +282,11 @@ def load_world(spec: str | os.PathLike[str]) -> World:
 
 def parse_world(text: str, name: str = "<world>") -> World:
     """A world from TOML text; `name` is what messages call it (a path or a world name)."""
+    # imported here: `choreo check` without a world file does not need a TOML parser
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover - Python 3.10
+        import tomli as tomllib
     try:
         document = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:

@@ -16,8 +16,8 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from collections.abc import Mapping
-from dataclasses import dataclass
-from typing import Any, Literal
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Literal
 
 from choreolang.ast import Program
 from choreolang.compiler.timetable import TimelineRow
@@ -25,6 +25,9 @@ from choreolang.diagnostics import Diagnostic
 from choreolang.models import RobotModel
 from choreolang.source import SourceFile
 from choreolang.timeline import Show
+
+if TYPE_CHECKING:
+    from choreo_runtime import Plan
 
 LeaderMode = Literal["smooth", "thesis"]
 LEADERS: tuple[LeaderMode, ...] = ("smooth", "thesis")
@@ -38,11 +41,15 @@ _REPRESENTATIVES = 64
 @dataclass(frozen=True)
 class CompileResult:
     """A compiled show: the sealed plan (None when it could not be compiled), the compiler's
-    diagnostics, and the timeline (per formation, each instruction's start and end)."""
+    diagnostics, and the timeline (per formation, each instruction's start and end).
+
+    `loaded` is the runtime's `load_plan(plan)`, made once when the plan was sealed, for the
+    stages that sample the plan (the compiler's own check, the verifier)."""
 
     plan: dict[str, Any] | None
     diagnostics: tuple[Diagnostic, ...]
     timeline: tuple[TimelineRow, ...]
+    loaded: Plan | None = field(default=None, compare=False, repr=False)
 
     @property
     def has_errors(self) -> bool:
@@ -63,7 +70,7 @@ def compile_program(
     Never raises for a bad program: what cannot be compiled comes back as diagnostics (C4xx)
     on the instruction to blame, with `plan` None.
     """
-    from choreo_runtime import seal_plan
+    from choreo_runtime import seal_and_load
 
     from choreolang.compiler.assemble import Assembler, CompileFailure
     from choreolang.models import CATALOGUE
@@ -77,14 +84,14 @@ def compile_program(
             content = assembler.run()
         except CompileFailure as failure:
             return CompileResult(None, (failure.diagnostic,), ())
-        plan = seal_plan(content)
+        plan, loaded = seal_and_load(content)
         timeline = tuple(assembler.timeline)
         diagnostics = tuple(assembler.warnings)
         if leader != "smooth":
-            return CompileResult(plan, diagnostics, timeline)
-        regions = _regions(_violations(plan))
+            return CompileResult(plan, diagnostics, timeline, loaded)
+        regions = _regions(_violations(plan, loaded))
         if not regions:
-            return CompileResult(plan, diagnostics, timeline)
+            return CompileResult(plan, diagnostics, timeline, loaded)
         for leader_id, lam0, lam1, ratio in regions:
             # a step in turn rate grows with the speed, an acceleration with its square:
             # slowing down by the ratio itself settles both
@@ -111,13 +118,12 @@ def _unreachable_limits(
     )
 
 
-def _violations(plan: dict[str, Any]) -> list[tuple[str, float, float]]:
-    """(leader, arc length, how many times the limit) where a sampled slot exceeds its
-    robot's limits (1 % slack on accelerations; the acceptance tests allow 2 %)."""
+def _violations(plan: dict[str, Any], loaded: Plan) -> list[tuple[str, float, float]]:
+    """(leader, arc length, how many times the limit) where a sampled slot of `plan` (`loaded`
+    its Plan) exceeds its robot's limits (1 % slack on accelerations; the acceptance tests
+    allow 2 %)."""
     import numpy as np
-    from choreo_runtime import load_plan
 
-    loaded = load_plan(plan)
     dt = 1.0 / VERIFY_RATE_HZ
     ts = np.arange(0.0, loaded.duration + dt, dt)
     found: dict[tuple[str, float], float] = {}

@@ -311,7 +311,7 @@ def verify_stage(
 
     if compiled.plan is None or compiled.has_errors:
         return None
-    plan = load_plan(compiled.plan)
+    plan = compiled.loaded if compiled.loaded is not None else load_plan(compiled.plan)
     return verify_plan(plan, margin_m=margin_m, world=world, source=source, program=program)
 
 

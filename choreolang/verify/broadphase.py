@@ -89,7 +89,8 @@ def near_pairs(boxes: WindowBoxes, reach_m: float) -> tuple[Array, Array, Array]
         return empty, empty, empty
 
     extent = np.maximum(x1 - x0, y1 - y0)
-    cell = max(float(np.median(extent)), 1e-3)
+    # the median extent (np.median would import numpy.ma, a few ms of every `choreo check`)
+    cell = max(float(np.percentile(extent, 50.0)), 1e-3)
     origin_x, origin_y = float(x0.min()), float(y0.min())
     while True:
         ix0 = np.floor((x0 - origin_x) / cell).astype(np.int64)

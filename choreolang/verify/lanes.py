@@ -34,10 +34,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
-from choreo_runtime.robot import lane_curvature_at, lane_curvatures, lane_reach_m
-from choreo_runtime.safety import SafetyConfig, SafetyMonitor, lane_distances
 
 from choreolang.verify.arena import (
     ROOM,
@@ -52,6 +51,9 @@ from choreolang.verify.continuous import MERGE_GAP_S
 from choreolang.verify.footprint import Array
 from choreolang.verify.samples import Fleet
 from choreolang.world import World
+
+if TYPE_CHECKING:
+    from choreo_runtime.safety import SafetyConfig, SafetyMonitor
 
 POINT_SPACING_M = 0.025
 """Spacing of the points sampled along walls and obstacles."""
@@ -101,6 +103,10 @@ def predict_lane_stops(
 ) -> list[LaneStop]:
     """Every predicted stop of a robot of `fleet` for a wall or an obstacle of `world`, by
     time; `boxes` are the fleet's window boxes (module docstring)."""
+    # the robots' safety is imported here: only a world with walls or obstacles needs it
+    from choreo_runtime.robot import lane_curvature_at, lane_curvatures, lane_reach_m
+    from choreo_runtime.safety import SafetyConfig, SafetyMonitor, lane_distances
+
     cfg = config or SafetyConfig()
     plan, t = fleet.plan, fleet.t
     starts, ends = window_ranges(len(t), boxes)
@@ -189,6 +195,8 @@ def _reach_m(fleet: Fleet, cfg: SafetyConfig) -> float:
     or at its slot's peak speed with the slack, whichever is more, beyond the bumper; sideways
     the widened side margin and the outer corners' sweep (at most the half length). Never
     beyond the crop square."""
+    from choreo_runtime.safety import SafetyMonitor
+
     reach = 0.0
     for i, role in enumerate(fleet.roles):
         monitor = SafetyMonitor.of(fleet.plan.robots[role], cfg)

@@ -1,38 +1,65 @@
-"""choreo_runtime: the code every robot runs (Python 3.8-compatible, numpy only)."""
+"""choreo_runtime: the code every robot runs (Python 3.8-compatible, numpy only).
 
-from .control import CONTROLLERS as CONTROLLERS
-from .control import ThesisConfig as ThesisConfig
-from .control import TrackingGains as TrackingGains
-from .control import VelocityCommand as VelocityCommand
-from .geometry import RuntimeInputError as RuntimeInputError
-from .plan import PLAN_FORMAT as PLAN_FORMAT
-from .plan import PLAN_VERSION as PLAN_VERSION
-from .plan import SUPPORTED_VERSIONS as SUPPORTED_VERSIONS
-from .plan import Event as Event
-from .plan import Plan as Plan
-from .plan import PlanError as PlanError
-from .plan import RobotSpec as RobotSpec
-from .plan import Segment as Segment
-from .plan import Turn as Turn
-from .plan import canonical_bytes as canonical_bytes
-from .plan import load_plan as load_plan
-from .plan import plan_digest as plan_digest
-from .plan import seal_plan as seal_plan
-from .plan import turn_duration_s as turn_duration_s
-from .robot import Mode as Mode
-from .robot import OperatorCommand as OperatorCommand
-from .robot import RobotRuntime as RobotRuntime
-from .robot import RobotState as RobotState
-from .robot import RuntimeConfig as RuntimeConfig
-from .robot import StepOutput as StepOutput
-from .robot import StepRecord as StepRecord
-from .safety import STOP_SENTENCE as STOP_SENTENCE
-from .safety import ObstacleReport as ObstacleReport
-from .safety import RuntimeEvent as RuntimeEvent
-from .safety import SafetyConfig as SafetyConfig
-from .safety import SafetyState as SafetyState
-from .sync import Echo as Echo
-from .sync import StartSync as StartSync
-from .sync import SyncConfig as SyncConfig
-from .sync import SyncMessage as SyncMessage
-from .sync import SyncPhase as SyncPhase
+The names below are imported from their modules on first use (PEP 562), so that a tool that
+only loads plans (`choreo check`, the verifier) does not import the controllers, the safety
+monitor and the start synchronisation as well.
+"""
+
+import importlib
+from typing import Any, List
+
+_EXPORTS = {
+    "CONTROLLERS": "control",
+    "ThesisConfig": "control",
+    "TrackingGains": "control",
+    "VelocityCommand": "control",
+    "RuntimeInputError": "geometry",
+    "PLAN_FORMAT": "plan",
+    "PLAN_VERSION": "plan",
+    "SUPPORTED_VERSIONS": "plan",
+    "Event": "plan",
+    "Plan": "plan",
+    "PlanError": "plan",
+    "RobotSpec": "plan",
+    "Segment": "plan",
+    "Turn": "plan",
+    "canonical_bytes": "plan",
+    "load_plan": "plan",
+    "plan_digest": "plan",
+    "seal_and_load": "plan",
+    "seal_plan": "plan",
+    "turn_duration_s": "plan",
+    "Mode": "robot",
+    "OperatorCommand": "robot",
+    "RobotRuntime": "robot",
+    "RobotState": "robot",
+    "RuntimeConfig": "robot",
+    "StepOutput": "robot",
+    "StepRecord": "robot",
+    "STOP_SENTENCE": "safety",
+    "ObstacleReport": "safety",
+    "RuntimeEvent": "safety",
+    "SafetyConfig": "safety",
+    "SafetyState": "safety",
+    "Echo": "sync",
+    "StartSync": "sync",
+    "SyncConfig": "sync",
+    "SyncMessage": "sync",
+    "SyncPhase": "sync",
+}
+"""Each public name and the module of the package that defines it."""
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError("module {!r} has no attribute {!r}".format(__name__, name))
+    value = getattr(importlib.import_module("." + module, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> List[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -605,6 +605,13 @@ def seal_plan(plan: Mapping[str, Any]) -> Dict[str, Any]:
     need not evaluate slots itself. Raises PlanError (naming the JSON path) if the content is
     not a valid plan.
     """
+    return seal_and_load(plan)[0]
+
+
+def seal_and_load(plan: Mapping[str, Any]) -> Tuple[Dict[str, Any], Plan]:
+    """`seal_plan(plan)` and the Plan that `load_plan` makes of it: sealing ends by loading
+    the sealed document (that is its validation), and a caller that goes on to sample the plan
+    (the compiler, the verifier) keeps that Plan instead of loading the document again."""
     document = normalise(plan)
     if not isinstance(document, dict):
         raise PlanError("a plan must be a JSON object, got {}".format(type(plan).__name__))
@@ -641,5 +648,4 @@ def seal_plan(plan: Mapping[str, Any]) -> Dict[str, Any]:
         for role in missing:
             robots[role]["start"] = normalise(list(draft.slot_pose(role, 0.0)))
     document["digest"] = digest_normalised(document)
-    load_plan(document)
-    return document
+    return document, load_plan(document)
