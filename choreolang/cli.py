@@ -22,8 +22,12 @@ FORMATS = ("human", "short", "json", "github")
 STDIN = "-"
 
 
+_BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run `choreo` with `argv` (default: the process arguments); returns the exit code."""
+    _one_blas_thread()
     parser = _argument_parser()
     try:
         args = parser.parse_args(argv)
@@ -41,6 +45,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stderr.close()
         return EXIT_OK
     return code
+
+
+def _one_blas_thread() -> None:
+    """Before numpy is first imported: one OpenBLAS thread, unless the environment says how many.
+
+    numpy's OpenBLAS starts a thread per core when it loads: on two cores that cost about a
+    fifth of `choreo check`'s whole time (docs/benchmarks.md). choreo's matrices are small (3×3
+    solves, 2×M products), which OpenBLAS works on in one thread anyway, and the simulator ran
+    no faster with more. Worker processes inherit the setting."""
+    if "numpy" not in sys.modules and not any(name in os.environ for name in _BLAS_THREADS):
+        os.environ["OPENBLAS_NUM_THREADS"] = "1"
 
 
 def _argument_parser() -> argparse.ArgumentParser:

@@ -4,12 +4,14 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from choreolang.cli import _BLAS_THREADS
 from tests.conftest import EXAMPLES, ROOT
 from tests.conftest import run_cli as run
 
@@ -226,3 +228,29 @@ def test_empty_input_is_one_p002_at_the_start(capsys: pytest.CaptureFixture[str]
     for data in (b"", b"\n\n   \n"):
         code, out, _ = run(["check", "--format", "short", "-"], capsys, stdin=data)
         assert (code, out) == (1, "<stdin>:1:1: error[P002]: empty scenario\n")
+
+
+def test_choreo_asks_for_one_blas_thread_unless_told() -> None:
+    """numpy's OpenBLAS would start a thread per core when it loads (a fifth of a check's time
+    on two cores): the command asks for one before numpy is imported, unless the environment
+    already says how many."""
+    probe = (
+        "import os, sys; from choreolang import cli; cli._one_blas_thread(); "
+        "print(os.environ.get('OPENBLAS_NUM_THREADS'), 'numpy' in sys.modules)"
+    )
+
+    def threads(**extra: str) -> str:
+        env = {k: v for k, v in os.environ.items() if k not in _BLAS_THREADS}
+        done = subprocess.run(
+            [sys.executable, "-c", probe],
+            env={**env, **extra},
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=ROOT,
+        )
+        return done.stdout.strip()
+
+    assert threads() == "1 False"
+    assert threads(OMP_NUM_THREADS="3") == "None False"
+    assert threads(OPENBLAS_NUM_THREADS="2") == "2 False"
