@@ -33,8 +33,8 @@ def _margin(text: str) -> float:
 
 def add_check_options(parser: argparse.ArgumentParser) -> None:
     """Add `--world`, `--margin` and `--report` to the `check` parser."""
+    from choreolang.named_worlds import NAMED_WORLDS
     from choreolang.verify import DEFAULT_MARGIN_M
-    from choreolang.world import NAMED_WORLDS
 
     names = ", ".join(sorted(NAMED_WORLDS))
     parser.add_argument(
@@ -62,10 +62,11 @@ def check_options(args: argparse.Namespace) -> dict[str, Any] | None:
     """The verifier's keyword arguments for `pipeline.check_bytes`; None (after saying why on
     standard error) when the world cannot be read."""
     from choreolang.verify import DEFAULT_MARGIN_M
-    from choreolang.world import WorldError, load_world
 
     world = None
     if getattr(args, "world", None):
+        from choreolang.world import WorldError, load_world
+
         try:
             world = load_world(args.world)
         except WorldError as error:
@@ -79,11 +80,11 @@ def write_reports(args: argparse.Namespace, results: Sequence[CheckResult]) -> b
 
     Returns False (after saying why on standard error) when a report could not be written.
     """
-    from choreolang.verify.report import write_report
-
     directory = getattr(args, "report", None)
     if not directory:
         return True
+    from choreolang.verify.report import write_report
+
     ok = True
     several = len(results) > 1
     for result in results:

@@ -26,6 +26,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from choreolang.named_worlds import NAMED_WORLDS as NAMED_WORLDS
+
 WORLD_VERSION = 1
 """The world file version this choreo reads."""
 
@@ -232,24 +234,7 @@ def open_floor() -> World:
 
 # ---------------------------------------------------------------------------- named worlds
 
-THESIS_ROOM_TOML = """\
-# The thesis's simulated room (§7.1): a square of 10.673 m, walls 2 m high, no obstacles.
-# The formation starts near the left wall, heading +x, with room for Listings 7.1 and 7.2.
-version = 1
-name = "thesis-room"
-
-[room]
-outline = [[0.0, 0.0], [10.673, 0.0], [10.673, 10.673], [0.0, 10.673]]
-wall_height_m = 2.0
-
-[start]
-x_m = 2.0
-y_m = 6.5
-heading_deg = 0.0
-"""
-
-NAMED_WORLDS: dict[str, str] = {"thesis-room": THESIS_ROOM_TOML}
-"""Worlds available by name (`--world thesis-room`), as their TOML text."""
+# NAMED_WORLDS (choreolang.named_worlds): the worlds known by name, as their TOML text.
 
 
 def load_world(spec: str | os.PathLike[str]) -> World:

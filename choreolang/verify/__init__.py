@@ -47,10 +47,10 @@ from choreolang.verify.feasibility import QUANTITIES, Peak, RobotFeasibility, fe
 from choreolang.verify.footprint import Array
 from choreolang.verify.lanes import LaneStop, predict_lane_stops
 from choreolang.verify.samples import sample_fleet, time_grid
-from choreolang.world import World
 
 if TYPE_CHECKING:
     from choreolang.compiler import CompileResult
+    from choreolang.world import World
 
 __all__ = [
     "DEFAULT_MARGIN_M",

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,7 +29,9 @@ from choreolang.verify.continuous import (
 )
 from choreolang.verify.footprint import Array, box_corners, box_segment_distance, points_in_polygon
 from choreolang.verify.samples import Fleet
-from choreolang.world import World
+
+if TYPE_CHECKING:
+    from choreolang.world import World
 
 ROOM = "room"
 _PRESENCE_TOL_S = 1e-6  # the time grid merges samples closer than this

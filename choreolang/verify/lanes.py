@@ -50,10 +50,11 @@ from choreolang.verify.broadphase import WindowBoxes
 from choreolang.verify.continuous import MERGE_GAP_S
 from choreolang.verify.footprint import Array
 from choreolang.verify.samples import Fleet
-from choreolang.world import World
 
 if TYPE_CHECKING:
     from choreo_runtime.safety import SafetyConfig, SafetyMonitor
+
+    from choreolang.world import World
 
 POINT_SPACING_M = 0.025
 """Spacing of the points sampled along walls and obstacles."""

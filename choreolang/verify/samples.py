@@ -19,12 +19,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from choreo_runtime import Plan
 
 from choreolang.verify.footprint import Array
-from choreolang.world import World
+
+if TYPE_CHECKING:
+    from choreolang.world import World
 
 
 @dataclass(frozen=True, eq=False)
