@@ -2,8 +2,8 @@
 
 Prints, for each show, the compile time (best of --repeat runs, smooth leader, including the
 100 Hz verification and sealing), the show's length, the plan's size and sample count; then the
-wall time of a whole `choreo check` process on a small file (Listing 7.1), best of 5; and the
-machine it ran on.
+wall time of a whole `choreo check` process on a small file (Listing 7.1; bench_frontend's
+measurement, median and best of 10); and the machine it ran on.
 
     .venv/bin/python benchmarks/bench_compile.py [--repeat 3] [--minutes 10] [--side 32]
 """
@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -22,6 +21,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "runtime")]
 
 import numpy as np  # noqa: E402
 from _machine import machine  # noqa: E402
+from bench_frontend import check_process_s  # noqa: E402
 from choreo_runtime import canonical_bytes  # noqa: E402
 
 from choreolang.compiler import compile_program  # noqa: E402
@@ -108,27 +108,6 @@ def report(name: str, text: str, repeat: int) -> None:
     )
 
 
-def check_process_seconds(runs: int = 5) -> float:
-    """Best wall time of `python -m choreolang check` on Listing 7.1 (a fresh process)."""
-    best = float("inf")
-    for _ in range(runs):
-        start = time.perf_counter()
-        subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "choreolang",
-                "check",
-                str(ROOT / "examples" / "thesis-7.1.choreo"),
-            ],
-            check=True,
-            capture_output=True,
-            cwd=ROOT,
-        )
-        best = min(best, time.perf_counter() - start)
-    return best
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
@@ -139,8 +118,10 @@ def main() -> None:
     report(
         f"{args.side * args.side} robots ({args.side} x {args.side} grid)", grid_show(args.side), 1
     )
+    median_s, best_s = check_process_s(ROOT / "examples" / "thesis-7.1.choreo", 10)
     print(
-        f"choreo check of Listing 7.1, whole process: {check_process_seconds():.2f} s (best of 5)"
+        f"choreo check of Listing 7.1, whole process: median {median_s:.2f} s, "
+        f"best {best_s:.2f} s over 10 runs"
     )
     print(f"machine: {machine()}")
 
