@@ -254,3 +254,32 @@ def test_choreo_asks_for_one_blas_thread_unless_told() -> None:
     assert threads() == "1 False"
     assert threads(OMP_NUM_THREADS="3") == "None False"
     assert threads(OPENBLAS_NUM_THREADS="2") == "2 False"
+
+
+def test_checking_a_small_file_without_a_world_imports_only_what_it_needs() -> None:
+    """What `choreo check` of a clean file without `--world` or `--report` leaves out (each was
+    a few ms of every check: docs/benchmarks.md)."""
+    probe = (
+        "import sys; from choreolang.cli import main; code = main(['check', sys.argv[1]]); "
+        "print(code, sorted(m for m in sys.argv[2:] if m in sys.modules))"
+    )
+    unneeded = [
+        "choreolang.world",
+        "tomllib",
+        "choreolang.verify.report",
+        "choreo_runtime.robot",
+        "choreo_runtime.safety",
+        "choreo_runtime.control",
+        "choreo_runtime.sync",
+        "numpy.ma",
+        "importlib.resources",
+        "rich._emoji_codes",
+    ]
+    done = subprocess.run(
+        [sys.executable, "-c", probe, str(GOOD), *unneeded],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=ROOT,
+    )
+    assert done.stdout.splitlines()[-1] == "0 []"

@@ -28,6 +28,7 @@ from choreo_runtime import (
     load_plan,
     plan_digest,
     plan_validate,
+    seal_and_load,
     seal_plan,
     turn_duration_s,
 )
@@ -788,6 +789,48 @@ def test_a_sealed_plan_round_trips_through_file_bytes_and_dict(tmp_path):
         Event(5.0, 5.0, "say", 4, ("R2",), text="Dobrý den, světe"),
     )
     assert plan.to_dict() == sealed
+
+
+def test_seal_and_load_gives_the_sealed_dict_and_its_loaded_plan():
+    sealed, plan = seal_and_load(small_content())
+    assert sealed == seal_plan(small_content())
+    again = load_plan(sealed)
+    assert plan.to_bytes() == again.to_bytes() == canonical_bytes(sealed)
+    ts = np.linspace(-1.0, plan.duration + 1.0, 57)
+    for role in plan.roles:
+        assert np.array_equal(plan.slot_states(role, ts), again.slot_states(role, ts))
+    sealed["leaders"][0]["samples"][7][1] += 1.0  # the Plan holds no reference to the dict
+    assert plan.to_bytes() == again.to_bytes()
+
+
+def test_seal_and_load_refuses_what_seal_plan_refuses():
+    content = small_content()
+    content["version"] = 99
+    with pytest.raises(PlanError, match="version"):
+        seal_and_load(content)
+
+
+def test_the_package_imports_a_module_when_one_of_its_names_is_first_used():
+    probe = (
+        "import sys, choreo_runtime as r; "
+        "mods = lambda: sorted(m for m in sys.modules if m.startswith('choreo_runtime.')); "
+        "before = mods(); r.load_plan; plan_only = mods(); "
+        "missing = [n for n in r.__all__ if getattr(r, n) is None]; "
+        "print(before, 'choreo_runtime.robot' in plan_only, 'choreo_runtime.safety' in plan_only, "
+        "missing, 'RobotRuntime' in dir(r))"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", probe],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=RUNTIME_DIR.parent,
+    )
+    assert done.stdout.strip() == "[] False False [] True"
+    import choreo_runtime
+
+    with pytest.raises(AttributeError, match="no attribute 'no_such_name'"):
+        choreo_runtime.no_such_name  # noqa: B018
 
 
 def test_one_changed_number_is_refused_naming_the_digest(tmp_path):
