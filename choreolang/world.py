@@ -26,10 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
+from choreolang.named_worlds import NAMED_WORLDS as NAMED_WORLDS
 
 WORLD_VERSION = 1
 """The world file version this choreo reads."""
@@ -237,24 +234,7 @@ def open_floor() -> World:
 
 # ---------------------------------------------------------------------------- named worlds
 
-THESIS_ROOM_TOML = """\
-# The thesis's simulated room (§7.1): a square of 10.673 m, walls 2 m high, no obstacles.
-# The formation starts near the left wall, heading +x, with room for Listings 7.1 and 7.2.
-version = 1
-name = "thesis-room"
-
-[room]
-outline = [[0.0, 0.0], [10.673, 0.0], [10.673, 10.673], [0.0, 10.673]]
-wall_height_m = 2.0
-
-[start]
-x_m = 2.0
-y_m = 6.5
-heading_deg = 0.0
-"""
-
-NAMED_WORLDS: dict[str, str] = {"thesis-room": THESIS_ROOM_TOML}
-"""Worlds available by name (`--world thesis-room`), as their TOML text."""
+# NAMED_WORLDS (choreolang.named_worlds): the worlds known by name, as their TOML text.
 
 
 def load_world(spec: str | os.PathLike[str]) -> World:
@@ -287,6 +267,11 @@ def load_world(spec: str | os.PathLike[str]) -> World:
 
 def parse_world(text: str, name: str = "<world>") -> World:
     """A world from TOML text; `name` is what messages call it (a path or a world name)."""
+    # imported here: `choreo check` without a world file does not need a TOML parser
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover - Python 3.10
+        import tomli as tomllib
     try:
         document = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:

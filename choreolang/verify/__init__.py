@@ -48,10 +48,10 @@ from choreolang.verify.feasibility import QUANTITIES, Peak, RobotFeasibility, fe
 from choreolang.verify.footprint import Array
 from choreolang.verify.lanes import LaneStop, predict_lane_stops
 from choreolang.verify.samples import sample_fleet, time_grid
-from choreolang.world import World, WorldError
 
 if TYPE_CHECKING:
     from choreolang.compiler import CompileResult
+    from choreolang.world import World
 
 __all__ = [
     "DEFAULT_MARGIN_M",
@@ -266,6 +266,8 @@ def verify_plan(
         instructions, conflicts, violations, lane_stops, all_stops, peaks, margin_m
     )
     if world is not None:
+        from choreolang.world import WorldError  # loaded with the world
+
         try:
             world.check_robots(plan.roles)
         except WorldError as error:  # what `choreo simulate` refuses the world for
@@ -317,7 +319,7 @@ def verify_stage(
 
     if compiled.plan is None or compiled.has_errors:
         return None
-    plan = load_plan(compiled.plan)
+    plan = compiled.loaded if compiled.loaded is not None else load_plan(compiled.plan)
     return verify_plan(plan, margin_m=margin_m, world=world, source=source, program=program)
 
 

@@ -17,6 +17,7 @@ import math
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from choreo_runtime import Event, Plan
 
@@ -25,7 +26,9 @@ from choreolang.ast import Program
 from choreolang.diagnostics import Diagnostic, Label
 from choreolang.source import SourceFile, Span
 from choreolang.verify.lanes import POSITION_SLACK_M, SPEED_SLACK_M_S, LaneStop
-from choreolang.world import WorldError
+
+if TYPE_CHECKING:  # a check without --world imports no world reader
+    from choreolang.world import WorldError
 
 MAX_REPORTED = 20  # per kind; the rest are counted in a note (the report lists them all)
 
