@@ -610,12 +610,16 @@ def _exit_with_server(alive: Connection) -> None:
 
 def _deep_worker_main(conn: Connection, alive: Connection, check: DeepCheck) -> None:
     """The deep worker process: warm up, then answer jobs from `conn` one at a time, each with
-    ("ok", diagnostics) or ("error", traceback), until the server closes the connection."""
+    ("ok", diagnostics) or ("error", traceback), until the server closes the connection.
+
+    The warm-up runs choreo's own deep stages, not `check`: `check` runs the jobs and nothing
+    else, so a test's `check` that holds its job at a gate (`tests/lsp_support`) is entered
+    only once the server has handed a deep check to the worker."""
     _exit_with_server(alive)
     os.dup2(2, 1)  # standard output is the server's channel to the client: keep it clean
     sys.stdout = sys.stderr
     try:
-        check("<warm-up>", _WARM_UP, "untitled:warm-up", UTF16)  # imports compile and verify
+        deep_diagnostics("<warm-up>", _WARM_UP, "untitled:warm-up", UTF16)  # imports the stages
     except Exception:
         logger.exception("the deep checker's warm-up failed")
     while True:
@@ -1050,7 +1054,8 @@ def create_server(
     debounce_s: float = DEBOUNCE_S, deep_check: DeepCheck = deep_diagnostics
 ) -> ChoreoLanguageServer:
     """A language server with every choreo feature registered; `deep_check` is what its deep
-    worker process runs (tests hold it at a gate)."""
+    worker process runs for each deep check (tests hold it at a gate; the worker's warm-up
+    does not call it)."""
     server = ChoreoLanguageServer(debounce_s, deep_check)
 
     @server.feature(types.TEXT_DOCUMENT_DID_OPEN)

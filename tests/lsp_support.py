@@ -34,7 +34,9 @@ def long_scenario(lines: int) -> str:
 
 def held_deep_check(folder: str, name: str, text: str, uri: str, encoding: str) -> list[Any]:
     """`lsp.deep_diagnostics`, once the file `folder`/gate exists. On starting, it appends the
-    worker's pid to `folder`/started, one line per deep check."""
+    worker's pid to `folder`/started, one line per deep check. (The worker's warm-up does not
+    call it: a line means that the server has handed that deep check to the worker, so an edit
+    from then on must stop it.)"""
     with open(Path(folder) / "started", "a", encoding="utf-8") as started:
         started.write(f"{os.getpid()}\n")
     deadline = time.monotonic() + 60

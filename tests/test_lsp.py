@@ -570,7 +570,8 @@ class _InProcess:
         (self.folder / "gate").touch()
 
     async def deep_started(self, count: int) -> int:
-        """The pid of the worker that ran the `count`th deep check, once it has started."""
+        """The pid of the worker that ran the `count`th deep check, once it has started: the
+        server has handed it to the worker (which is held at the gate now)."""
         started = self.folder / "started"
         loop = asyncio.get_running_loop()
         deadline = loop.time() + WAIT_S
