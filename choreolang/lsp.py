@@ -7,7 +7,8 @@ keystrokes once more `DEBOUNCE_S` after its last one), on one worker thread, one
 a time; their findings are published at once. When they have no errors, the deep stages
 (compile, verify: tens of seconds on a long scenario) run in a worker process (`_DeepWorker`),
 one deep check at a time, and the full set is published when they are done. A result, fast or
-deep, for a text that has changed since is dropped: a newer check is already scheduled.
+deep, for a text that has changed since is dropped: a newer check is already scheduled (a
+document closed and opened again has changed, even at the same version number).
 
 An edit of a document (or closing it) while its deep check runs stops that check at once: the
 worker process is killed, which frees its core for the deep check of the new text, and a new
@@ -40,6 +41,7 @@ from __future__ import annotations
 import asyncio
 import difflib
 import functools
+import itertools
 import logging
 import math
 import multiprocessing
@@ -790,7 +792,12 @@ class ChoreoLanguageServer(LanguageServer):
             self._deep_worker.start()  # it warms up while the client initialises
         except Exception:  # it is tried again when a deep check wants it; the server stays
             logger.exception("could not start the deep checker")
-        self._deep_wanted: dict[str, int | None] = {}  # the version to deep-check, per document
+        # per open document, which text the server saw last: a stamp that every open and every
+        # change takes anew (the client's versions repeat when a document is closed and opened
+        # again); a check's result is for the text it read, and stale when the stamp moved on
+        self._stamps = itertools.count()
+        self._seen: dict[str, int] = {}
+        self._deep_wanted: dict[str, int] = {}  # the stamp of the text to deep-check, per document
         self._deep_in_flight: set[str] = set()  # documents being deep-checked now
         self._timers: dict[str, asyncio.TimerHandle] = {}  # trailing checks, waiting
         self._last_check_at: dict[str, float] = {}  # loop time a check last started
@@ -827,6 +834,7 @@ class ChoreoLanguageServer(LanguageServer):
         A document is checked by one check at a time; a change during it is checked after it.
         """
         loop = asyncio.get_running_loop()
+        self._seen[uri] = next(self._stamps)
         self._drop_deep_check(uri, "a newer text arrived")  # the text changes: it is stale
         waiting = self._timers.pop(uri, None)
         if waiting is not None:
@@ -863,6 +871,9 @@ class ChoreoLanguageServer(LanguageServer):
 
     async def _check(self, uri: str) -> None:
         try:
+            stamp = self._seen.get(uri)
+            if stamp is None:
+                return  # closed before its check began
             document = self.workspace.get_text_document(uri)
             version, name = document.version, uris.to_fs_path(uri) or uri
             loop = asyncio.get_running_loop()
@@ -875,34 +886,35 @@ class ChoreoLanguageServer(LanguageServer):
                 self.encoding,
                 "check",
             )
-            if not self._is_current(uri, version):
+            if not self._is_current(uri, stamp):
                 return  # closed, or changed meanwhile (and that change has its own check)
             self._remember(uri, version, result.check)
             self._publish(uri, version, result.diagnostics)
             if not result.check.has_errors:
-                self._start_deep_check(uri, version)
+                self._start_deep_check(uri, stamp)
         except Exception as error:  # check_text catches choreo's own; this is the rest
             self._log_failure(uri, error)
         finally:
             self._check_done(uri)
 
-    def _start_deep_check(self, uri: str, version: int | None) -> None:
-        """Compile and verify this version of the document, after its running deep check if any."""
-        self._deep_wanted[uri] = version
+    def _start_deep_check(self, uri: str, stamp: int) -> None:
+        """Compile and verify this text (`stamp`) of the document, after its running deep check
+        if any."""
+        self._deep_wanted[uri] = stamp
         if uri in self._deep_in_flight:
             return  # one deep check per document at a time: `_deep_check_done` starts this one
         self._deep_in_flight.add(uri)
-        task = asyncio.get_running_loop().create_task(self._deep_check(uri, version))
+        task = asyncio.get_running_loop().create_task(self._deep_check(uri, stamp))
         self._running.add(task)
         task.add_done_callback(self._running.discard)
 
-    async def _deep_check(self, uri: str, version: int | None) -> None:
+    async def _deep_check(self, uri: str, stamp: int) -> None:
         try:
             async with self._deep_worker.lock:  # one deep check at a time, of any document
-                if not self._deep_is_wanted(uri, version):
+                if not self._deep_is_wanted(uri, stamp):
                     return  # superseded while it waited
-                document = self.workspace.get_text_document(uri)
-                name = uris.to_fs_path(uri) or uri
+                document = self.workspace.get_text_document(uri)  # the text of `stamp`
+                version, name = document.version, uris.to_fs_path(uri) or uri
                 self._deep_worker.start()
                 pid = self._deep_worker.pid
                 self._log(f"deep check of {uri} version {version} started (worker pid {pid})")
@@ -913,17 +925,17 @@ class ChoreoLanguageServer(LanguageServer):
                 return
             if status == "error":
                 raise RuntimeError(f"the deep checker failed:\n{value}")
-            if status != "ok" or not self._deep_is_wanted(uri, version):
+            if status != "ok" or not self._deep_is_wanted(uri, stamp):
                 return  # superseded by a newer edit, or closed
             diagnostics = _CONVERTER.structure(value, list[types.Diagnostic])
             self._publish(uri, version, diagnostics)
         except Exception as error:
             self._log_failure(uri, error)
         finally:
-            self._deep_check_done(uri, version)
+            self._deep_check_done(uri, stamp)
 
-    def _deep_is_wanted(self, uri: str, version: int | None) -> bool:
-        return self._deep_wanted.get(uri, -1) == version and self._is_current(uri, version)
+    def _deep_is_wanted(self, uri: str, stamp: int) -> bool:
+        return self._deep_wanted.get(uri) == stamp and self._is_current(uri, stamp)
 
     def _drop_deep_check(self, uri: str, why: str) -> None:
         """The document's text changed or it was closed: its deep check is not wanted any more;
@@ -934,18 +946,18 @@ class ChoreoLanguageServer(LanguageServer):
             if pid is not None:
                 self._log(f"deep check of {uri} abandoned ({why}): worker pid {pid} stopped")
 
-    def _deep_check_done(self, uri: str, version: int | None) -> None:
+    def _deep_check_done(self, uri: str, stamp: int) -> None:
         self._deep_in_flight.discard(uri)
         if uri not in self._deep_wanted:
             return
-        if self._deep_wanted[uri] == version:
+        if self._deep_wanted[uri] == stamp:
             del self._deep_wanted[uri]  # done
         elif uri in self._open:
             self._start_deep_check(uri, self._deep_wanted[uri])  # wanted while this one ran
 
-    def _is_current(self, uri: str, version: int | None) -> bool:
-        """True while the document is open at `version`."""
-        return uri in self._open and self.workspace.get_text_document(uri).version == version
+    def _is_current(self, uri: str, stamp: int) -> bool:
+        """True while the document is open with the text that took `stamp`."""
+        return self._seen.get(uri) == stamp
 
     def _publish(self, uri: str, version: int | None, diagnostics: list[types.Diagnostic]) -> None:
         self.text_document_publish_diagnostics(
@@ -1013,6 +1025,7 @@ class ChoreoLanguageServer(LanguageServer):
     def forget(self, uri: str) -> None:
         """Drop a closed document's state and any check still waiting for it."""
         self._open.discard(uri)
+        self._seen.pop(uri, None)
         waiting = self._timers.pop(uri, None)
         if waiting is not None:
             waiting.cancel()

@@ -9,6 +9,7 @@ import os
 import re
 import signal
 import sys
+import threading
 from collections.abc import AsyncIterator, Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -703,6 +704,36 @@ async def test_a_failing_deep_check_is_logged_and_the_worker_stays(
     assert any(code.startswith("P") for code in _codes(await run.publication(2, WAIT_S)))
     await run.close()
     assert len(run.published) == 2  # the fast diagnostics stand for the failed deep check
+
+
+@pytest.mark.asyncio
+async def test_a_document_closed_and_opened_again_never_shows_the_old_texts_diagnostics(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    reopened = "robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0 0 0 0\nwaitx\n"
+    assert _pipeline_codes(reopened) != _pipeline_codes(BROKEN)
+    checked: list[str] = []  # the texts the checker thread checked, in order
+    check = lsp._check_and_convert
+
+    def recording(name: str, text: str, *rest: Any) -> Any:
+        checked.append(text)
+        return check(name, text, *rest)
+
+    monkeypatch.setattr(lsp, "_check_and_convert", recording)
+    run = _InProcess(monkeypatch, tmp_path)
+    hold = threading.Event()
+    run.server._checker.submit(hold.wait)  # the checker thread is busy until `hold` is set
+    run.open(BROKEN)
+    await asyncio.sleep(0)  # one turn of the loop: the check has read BROKEN, and waits
+    run.server.workspace.remove_text_document(run.uri)  # closed (as pygls's didClose) ...
+    run.server.forget(run.uri)
+    run.open(reopened)  # ... and opened again, at version 1 again, with another text
+    hold.set()
+    params = await run.publication(1, WAIT_S)
+    assert checked == [BROKEN, reopened]  # BROKEN's check ran to its end, then the new text's
+    await run.close()
+    assert [(p.version, _codes(p)) for p in run.published] == [(1, _pipeline_codes(reopened))]
+    assert params.version == 1
 
 
 # ---------------------------------------------------------------------------- positions
