@@ -957,7 +957,7 @@ class ChoreoLanguageServer(LanguageServer):
 
     def _is_current(self, uri: str, stamp: int) -> bool:
         """True while the document is open with the text that took `stamp`."""
-        return self._seen.get(uri) == stamp
+        return uri in self._open and self._seen.get(uri) == stamp
 
     def _publish(self, uri: str, version: int | None, diagnostics: list[types.Diagnostic]) -> None:
         self.text_document_publish_diagnostics(
