@@ -14,8 +14,8 @@ run of each (bench_sim's breakdown), the time per step in the runtimes and the t
 one process whose simulator costs nothing, and every core of the machine busy with nothing
 lost between processes.
 
-Needs Cython and a C compiler (`.venv/bin/pip install cython`; gcc and the Python headers come
-with scripts/setup's python3-dev); without Cython it says so and exits 2. Cython is not a
+Needs Cython (`.venv/bin/pip install cython`), a C compiler and the Python headers (Debian:
+gcc, python3-dev); without Cython it says so and exits 2. Cython is not a
 dependency of choreo: the compiled copy exists only for this measurement.
 """
 
