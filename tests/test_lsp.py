@@ -33,9 +33,9 @@ from tests.conftest import EXAMPLES, ROOT
 from tests.processes import is_running
 
 PUBLISH = types.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS
-FIRST_DIAGNOSTICS_S = 1.0  # opening a file shows its errors within this
-WAIT_S = 20.0  # waiting for diagnostics whose latency a test does not measure (the compile
-# stage of an error-free scenario can take a while on a loaded machine)
+WAIT_S = 20.0  # how long a test waits for diagnostics; no test measures their latency
+# (benchmarks/bench_lsp.py does; the compile stage of an error-free scenario can take a while
+# on a loaded machine)
 
 # ---------------------------------------------------------------------------- end to end
 
@@ -158,15 +158,10 @@ def _rng(line: int, start: int, end: int) -> types.Range:
 
 
 @pytest.mark.asyncio(loop_scope="module")
-async def test_opening_a_file_with_an_error_publishes_it_within_a_second(
-    client: LanguageClient,
-) -> None:
+async def test_opening_a_file_with_an_error_publishes_it(client: LanguageClient) -> None:
     uri = _uri()
-    loop = asyncio.get_running_loop()
-    started = loop.time()
     _open(client, uri, "robots R1 R2\nrow R1,R2 0 1.2\nmove 2 0\nmvoe 1 0\n")
-    params = await _published(client, uri, FIRST_DIAGNOSTICS_S)
-    assert loop.time() - started < FIRST_DIAGNOSTICS_S
+    params = await _published(client, uri, WAIT_S)
     assert params.version == 1
     [diagnostic] = params.diagnostics
     assert diagnostic.code == codes.UNKNOWN_WORD.code
@@ -435,7 +430,7 @@ async def test_a_verifier_finding_is_published_after_the_fast_diagnostics(
     fast_codes = _pipeline_codes_fast(text)
     assert codes.ROBOTS_COLLIDE.code not in fast_codes  # only the verifier finds it
     _open(client, uri, text)
-    fast = await _published(client, uri, FIRST_DIAGNOSTICS_S)
+    fast = await _published(client, uri, WAIT_S)
     assert (fast.version, _codes(fast)) == (1, fast_codes)
     deep = await _published(client, uri, WAIT_S)
     assert deep.version == 1
@@ -638,12 +633,10 @@ async def test_a_slow_deep_check_does_not_delay_the_next_edits_diagnostics(
     run.open(VALID)
     fast = await run.publication(1, WAIT_S)
     assert (fast.version, _codes(fast)) == (1, [])
-    await run.deep_started(1)  # and held at the gate
-    loop = asyncio.get_running_loop()
-    started = loop.time()
+    await run.deep_started(1)  # and held at the gate (60 s, longer than WAIT_S): the edit's
+    # diagnostics arriving within WAIT_S show that they do not wait for it
     run.change(BROKEN, 2)
-    broken = await run.publication(2, FIRST_DIAGNOSTICS_S)
-    assert loop.time() - started < FIRST_DIAGNOSTICS_S
+    broken = await run.publication(2, WAIT_S)
     assert broken.version == 2
     assert _codes(broken) == _pipeline_codes(BROKEN)
     assert any(code.startswith("P") for code in _codes(broken))
