@@ -187,3 +187,20 @@ def test_the_animation_names_each_robot_beside_it_and_tells_a_hold(box_run, figu
         assert name in scene.artists
     assert "formation hold" in scene.clock.get_text()
     assert scene.clock.get_text().startswith("show time")
+
+
+def test_a_fault_is_marked_on_both_pictures_where_the_robot_entered_its_error_state(
+    plan_7_1, figure
+):
+    run = simulate(plan_7_1, load_world(WORLDS / "sim-lidar-dropout.toml"), seed=1)
+    (error,) = run.metrics["errors"]  # R2's LIDAR goes silent at 6 s
+    speeds = plots.speeds_figure(run.simulation)
+    paths = plots.paths_figure(run.simulation)
+    figure(speeds)
+    figure(paths)
+    for ax in (speeds.axes[0], paths.axes[0]):
+        (mark,) = [line for line in ax.get_lines() if line.get_gid() == "fault"]
+        assert "fault" in _legend_texts(ax)
+    (mark,) = [line for line in speeds.axes[0].get_lines() if line.get_gid() == "fault"]
+    assert float(np.atleast_1d(mark.get_xdata())[0]) == pytest.approx(error["t"], abs=0.11)
+    assert float(np.atleast_1d(mark.get_ydata())[0]) == 0.0  # its command: it stands

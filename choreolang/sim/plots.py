@@ -67,8 +67,30 @@ def _line_styles(n: int) -> list[dict[str, Any]]:
 
 STOP_MARKER: dict[str, Any] = {"marker": "D", "ms": 7, "mfc": "white", "mew": 2.0, "ls": ""}
 """How an obstacle stop is marked, in the colour of the robot that stopped."""
+FAULT_MARKER: dict[str, Any] = {
+    "marker": "o",
+    "color": "red",
+    "ms": 9,
+    "mfc": "none",
+    "mew": 2.0,
+    "ls": "",
+}
+"""Where a robot entered its error state (a fault: LIDAR or pose lost, ...)."""
 HOLD_COLOUR = "0.5"
 HOLD_ALPHA = 0.2
+
+
+def first_faults(data: dict[str, Any]) -> list[tuple[int, int]]:
+    """(robot, trace step) of each robot's first step in its error state, of a trace's
+    `arrays()`."""
+    from choreo_runtime.robot import Mode
+
+    from choreolang.sim.engine import MODE_CODE
+
+    faulted = data["modes"] == MODE_CODE[Mode.ERROR]
+    return [
+        (i, int(np.argmax(faulted[:, i]))) for i in range(faulted.shape[1]) if faulted[:, i].any()
+    ]
 
 
 def show_times(sim: Simulation, t_true: NDArray[Any]) -> NDArray[Any]:
@@ -225,17 +247,9 @@ def paths_figure(sim: Simulation) -> Any:
         for k, _, _ in _runs(data["blocked"][:, i], t, sim.t_s):
             ax.plot(poses[k, i, 0], poses[k, i, 1], color=colours[i], zorder=5, **STOP_MARKER)
             stopped = True
-    from choreo_runtime.robot import Mode
-
-    from choreolang.sim.engine import MODE_CODE
-
-    faulted = data["modes"] == MODE_CODE[Mode.ERROR]
-    for i in range(len(roles)):
-        if faulted[:, i].any():
-            k = int(np.argmax(faulted[:, i]))
-            ax.plot(
-                poses[k, i, 0], poses[k, i, 1], marker="o", color="red", ms=9, mfc="none", mew=2.0
-            )
+    faults = first_faults(data)
+    for i, k in faults:
+        ax.plot(poses[k, i, 0], poses[k, i, 1], gid="fault", **FAULT_MARKER)
     for contact in sim.contact_list:
         k = int(np.clip(np.searchsorted(t, contact.t_s), 0, len(t) - 1))
         x, y = poses[k, index[contact.a], :2]
@@ -272,10 +286,8 @@ def paths_figure(sim: Simulation) -> Any:
         )
     if stopped:
         handles.append(Line2D([], [], color=grey, label="stop", **STOP_MARKER))
-    if faulted.any():
-        handles.append(
-            Line2D([], [], marker="o", color="red", mfc="none", mew=2, ls="", label="fault")
-        )
+    if faults:
+        handles.append(Line2D([], [], label="fault", **FAULT_MARKER))
     if sim.contact_list:
         handles.append(Line2D([], [], marker="x", color="red", mew=2, ls="", label="contact"))
     ax.legend(handles=handles, fontsize=7, loc="best")
@@ -347,8 +359,9 @@ def formation_pairs(
 def speeds_figure(sim: Simulation) -> Any:
     """Over show time (the simulation clock from the agreed start, running on through formation
     holds, which are shaded): commanded v and ω per robot, with each robot's obstacle stops
-    marked in its colour; the distance of formation pairs (`formation_pairs`) against their
-    planned distance (the thesis measure); each robot's distance from its slot."""
+    marked in its colour and its fault (error state), if any, in red; the distance of
+    formation pairs (`formation_pairs`) against their planned distance (the thesis measure);
+    each robot's distance from its slot."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
@@ -383,6 +396,9 @@ def speeds_figure(sim: Simulation) -> Any:
             axes[0].plot([begin, end], [0.0, 0.0], color=colour, lw=4, alpha=0.6, gid="stop")
             axes[0].plot(begin, cmd[k, i, 0], color=colour, gid="stop", **STOP_MARKER)
             stopped = True
+    faults = first_faults(data)
+    for i, k in faults:  # where its command drops to zero, as it faults
+        axes[0].plot(t[k], cmd[k, i, 0], gid="fault", **FAULT_MARKER)
     axes[0].set_ylabel("commanded v (m/s)")
     axes[1].set_ylabel("commanded ω (rad/s)")
     axes[3].set_ylabel("distance from slot (m)")
@@ -393,6 +409,8 @@ def speeds_figure(sim: Simulation) -> Any:
         )
     if stopped:
         handles.append(Line2D([], [], color="0.3", label="stop", **STOP_MARKER))
+    if faults:
+        handles.append(Line2D([], [], label="fault", **FAULT_MARKER))
     if handles:
         axes[0].legend(
             handles=handles,
