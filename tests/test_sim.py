@@ -283,6 +283,18 @@ def test_the_start_sync_over_a_lossy_jittery_network_starts_everyone_together(pl
     assert result.ok
 
 
+@pytest.mark.parametrize("seed", [0, 2])
+def test_lost_and_late_broadcasts_do_not_make_a_teammate_an_obstacle(plan_7_2, seed):
+    """On 20 % loss and 200 ms jitter the newest broadcast is often 0.2–0.4 s old when a
+    0.3 s old cloud arrives: counted from the arrival, the teammate was 'silent' and its
+    points stopped the robot next to it (two stops and holds a run, every seed)."""
+    result = simulate(plan_7_2, load_world(WORLDS / "sim-lossy-network.toml"), seed=seed)
+    m = result.metrics
+    assert m["run"]["network"]["lost"] > 0.15 * m["run"]["network"]["sent"]
+    assert m["stops"] == [] and m["holds"] == []
+    assert m["collisions"] == []
+
+
 def test_a_clock_offset_within_the_tolerance_is_a_start_skew_of_that_offset(plan_7_1, room):
     offset = SimConfig(clock_offsets_s={"R2": 0.015})
     m = simulate(plan_7_1, room, seed=1, config=offset).metrics

@@ -509,7 +509,7 @@ class RobotRuntime:
             points_xyz,
             pose_then,
             pose_now,
-            self._teammate_footprints(stamp, t_arrival, pose_then),
+            self._teammate_footprints(stamp, pose_then),
         )
         self.last_report = report
         return report
@@ -667,17 +667,20 @@ class RobotRuntime:
         displacement = math.hypot(dx, dy) + self._half_diagonal_m * abs(dth)
         return displacement <= self.config.on_plan_tolerance_m
 
-    def _teammate_footprints(
-        self, stamp: float, t_arrival: float, here: Optional[Pose]
-    ) -> List[TeammateFootprint]:
+    def _teammate_footprints(self, stamp: float, here: Optional[Pose]) -> List[TeammateFootprint]:
         """Where the teammates were at `stamp`, from their pose broadcasts, whatever their
         mode; `here` is our pose at the stamp. Each teammate's broadcast nearest to the stamp
         is taken (in the teammate's clock, by the offset the clock check measured) and its
         footprint grown by how far the teammate can have moved in the time between: that
         time, plus the clock estimate's uncertainty, × the speed of its footprint around the
         broadcast (plus what its acceleration limits add over that time, at most its top
-        speed). A teammate silent for `teammate_state_timeout_s`, or whose newest pose near
-        the stamp is that old, is not placed: it is an obstacle like any other.
+        speed). A teammate none of whose broadcasts lies within `teammate_state_timeout_s`
+        of the stamp (the clock estimate's uncertainty included) is not placed: it is an
+        obstacle like any other. The test is on the stamp, the time the cloud shows, not
+        on the cloud's arrival: on a lossy, jittery network the newest broadcast is often
+        0.2–0.4 s old when a 0.3 s old cloud arrives, and a teammate the scan saw next to
+        us would be taken for an obstacle (Listing 7.2 stopped twice a run on 20 % loss and
+        200 ms jitter).
 
         Only teammates that can reach the crop square are placed, and a far one is not even
         looked at again for a while: its centre found `gap` farther than that reach (less
@@ -693,7 +696,6 @@ class RobotRuntime:
         anchor = self.anchor
         cfg = self.config
         timeout = cfg.safety.teammate_state_timeout_s
-        oldest = t_arrival - timeout
         here_plan = None if here is None else relative(anchor, here)
         out = []
         asleep = self._mate_asleep
@@ -705,7 +707,7 @@ class RobotRuntime:
             if nap is not None and nap[0] <= stamp < nap[1] and nap[2] is anchor:
                 continue
             history = mate_poses.get(role)
-            if history is None or state.t_s < oldest:
+            if history is None:
                 continue
             estimate = clock_estimate(role)
             if estimate is None:
