@@ -509,7 +509,7 @@ class RobotRuntime:
             points_xyz,
             pose_then,
             pose_now,
-            self._teammate_footprints(stamp, pose_then),
+            self._teammate_footprints(stamp, t_arrival, pose_then),
         )
         self.last_report = report
         return report
@@ -667,7 +667,9 @@ class RobotRuntime:
         displacement = math.hypot(dx, dy) + self._half_diagonal_m * abs(dth)
         return displacement <= self.config.on_plan_tolerance_m
 
-    def _teammate_footprints(self, stamp: float, here: Optional[Pose]) -> List[TeammateFootprint]:
+    def _teammate_footprints(
+        self, stamp: float, t_arrival: float, here: Optional[Pose]
+    ) -> List[TeammateFootprint]:
         """Where the teammates were at `stamp`, from their pose broadcasts, whatever their
         mode; `here` is our pose at the stamp. Each teammate's broadcast nearest to the stamp
         is taken (in the teammate's clock, by the offset the clock check measured) and its
@@ -677,10 +679,12 @@ class RobotRuntime:
         speed). A teammate none of whose broadcasts lies within `teammate_state_timeout_s`
         of the stamp (the clock estimate's uncertainty included) is not placed: it is an
         obstacle like any other. The test is on the stamp, the time the cloud shows, not
-        on the cloud's arrival: on a lossy, jittery network the newest broadcast is often
-        0.2–0.4 s old when a 0.3 s old cloud arrives, and a teammate the scan saw next to
-        us would be taken for an obstacle (Listing 7.2 stopped twice a run on 20 % loss and
-        200 ms jitter).
+        on the cloud's arrival (`t_arrival`): on a lossy, jittery network the newest
+        broadcast is often 0.2–0.4 s old when a 0.3 s old cloud arrives, and a teammate the
+        scan saw next to us, its points taken for a person walking, stopped us (Listing 7.2
+        stopped twice a run on 20 % loss and 200 ms jitter). But a teammate whose newest
+        broadcast is that old at the arrival is placed as off plan, whatever it said: an
+        obstacle in the narrow lanes, never ignored — it may have left its slot since.
 
         Only teammates that can reach the crop square are placed, and a far one is not even
         looked at again for a while: its centre found `gap` farther than that reach (less
@@ -711,9 +715,10 @@ class RobotRuntime:
                 continue
             estimate = clock_estimate(role)
             if estimate is None:
-                at, clock_error = stamp, cfg.sync.clock_tolerance_s
+                offset, clock_error = 0.0, cfg.sync.clock_tolerance_s
             else:
-                at, clock_error = stamp + estimate.offset_s, estimate.uncertainty_s
+                offset, clock_error = estimate.offset_s, estimate.uncertainty_s
+            at = stamp + offset
             nearest = history.nearest(at)
             if nearest is None:
                 continue
@@ -735,7 +740,8 @@ class RobotRuntime:
             rate = history.rate(sample)
             speed = top if rate is None else min(top, rate + accel * dt)
             pose = compose(anchor, plan_pose)
-            out.append(TeammateFootprint(role, pose, length_m, width_m, speed * dt, state.on_plan))
+            on_plan = state.on_plan and state.t_s >= t_arrival + offset - timeout
+            out.append(TeammateFootprint(role, pose, length_m, width_m, speed * dt, on_plan))
         return out
 
     # --- the control step -----------------------------------------------------------------

@@ -545,31 +545,44 @@ def three_seconds_in():
 
 def test_a_teammates_footprint_grows_with_the_age_of_its_broadcast_pose():
     _, r1, t, here = three_seconds_in()
-    (fresh,) = r1._teammate_footprints(t, here)
-    (older,) = r1._teammate_footprints(t - 0.3, here)  # between broadcasts: ≤ 0.05 s off
-    (stale,) = r1._teammate_footprints(t + 0.3, here)  # 0.3 s after the newest
+    (fresh,) = r1._teammate_footprints(t, t, here)
+    (older,) = r1._teammate_footprints(t - 0.3, t, here)  # between broadcasts: ≤ 0.05 s off
+    (stale,) = r1._teammate_footprints(t + 0.3, t + 0.3, here)  # 0.3 s after the newest
     assert fresh.grow_m < 0.05 and older.grow_m < 0.05
     # R2 drives at about 0.7 m/s: 0.3 s later it may be 0.2 m or more from where it was.
     assert 0.2 < stale.grow_m < 0.5
     # Older than the teammate timeout (0.5 s): not placed at all, an obstacle.
-    assert r1._teammate_footprints(t + 0.6, here) == []
+    assert r1._teammate_footprints(t + 0.6, t + 0.6, here) == []
+
+
+def test_a_teammate_is_placed_by_the_stamp_and_off_plan_when_silent_at_the_arrival():
+    _, r1, t, here = three_seconds_in()
+    (fresh,) = r1._teammate_footprints(t, t, here)
+    assert fresh.on_plan  # R2 drives on its slot and says so
+    # A cloud stamped 0.3 s after R2's newest broadcast, arriving 0.6 s after it (lost and
+    # late broadcasts): R2 is placed — the scan shows it there — but no longer ignored as on
+    # plan: it may have left its slot since it last said so.
+    (late,) = r1._teammate_footprints(t + 0.3, t + 0.6, here)
+    assert not late.on_plan and 0.2 < late.grow_m < 0.5
+    (timely,) = r1._teammate_footprints(t + 0.3, t + 0.45, here)
+    assert timely.on_plan
 
 
 def test_a_far_teammate_is_left_out_until_it_could_have_come_near():
     world, r1, t, here = three_seconds_in()
-    assert here is not None and len(r1._teammate_footprints(t, here)) == 1
+    assert here is not None and len(r1._teammate_footprints(t, t, here)) == 1
     # Seen from 20 m away R2 is far beyond the crop square: left out, and not looked at
     # again for less than both robots need to close the gap at their top speeds.
     far = (here[0] + 20.0, here[1], here[2])
-    assert r1._teammate_footprints(t, far) == []
+    assert r1._teammate_footprints(t, t, far) == []
     since, until, _ = r1._mate_asleep["R2"]
     v_max = r1.spec.v_max_m_s + world.robots["R2"].runtime.spec.v_max_m_s
     assert since == t and 1.0 < until - t < (20.0 - 2.0 * math.sqrt(2.0)) / v_max
-    assert r1._teammate_footprints(t + 0.05, here) == []  # asleep: not placed
-    assert len(r1._teammate_footprints(t - 0.05, here)) == 1  # before the nap: placed
+    assert r1._teammate_footprints(t + 0.05, t + 0.05, here) == []  # asleep: not placed
+    assert len(r1._teammate_footprints(t - 0.05, t, here)) == 1  # before the nap: placed
     world.run_until(until + 0.5)  # awake again: placed, and masked
     t = world.robots["R1"].outputs[-1].t_s
-    assert len(r1._teammate_footprints(t, r1.history.at(t))) == 1
+    assert len(r1._teammate_footprints(t, t, r1.history.at(t))) == 1
     assert r1.last_report is not None and r1.last_report.n_teammate_masked > 0
 
 
