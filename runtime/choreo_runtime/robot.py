@@ -684,7 +684,11 @@ class RobotRuntime:
         scan saw next to us, its points taken for a person walking, stopped us (Listing 7.2
         stopped twice a run on 20 % loss and 200 ms jitter). But a teammate whose newest
         broadcast is that old at the arrival is placed as off plan, whatever it said: an
-        obstacle in the narrow lanes, never ignored — it may have left its slot since.
+        obstacle in the narrow lanes, never ignored — it may have left its slot since —, and
+        grown by its own speed around the broadcast × the time between, not by what its
+        acceleration could add: the points it masks from the walking test (an off-plan
+        teammate's never walk) stay close to where it drives, and a person walking in
+        beside it still gets the wide lanes.
 
         Only teammates that can reach the crop square are placed, and a far one is not even
         looked at again for a while: its centre found `gap` farther than that reach (less
@@ -738,9 +742,14 @@ class RobotRuntime:
                     continue
             top, accel = self._mate_motion[role]
             rate = history.rate(sample)
-            speed = top if rate is None else min(top, rate + accel * dt)
-            pose = compose(anchor, plan_pose)
             on_plan = state.on_plan and state.t_s >= t_arrival + offset - timeout
+            if rate is None:
+                speed = top
+            elif on_plan:
+                speed = min(top, rate + accel * dt)
+            else:
+                speed = min(top, rate)
+            pose = compose(anchor, plan_pose)
             out.append(TeammateFootprint(role, pose, length_m, width_m, speed * dt, on_plan))
         return out
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 
@@ -566,6 +567,36 @@ def test_a_teammate_is_placed_by_the_stamp_and_off_plan_when_silent_at_the_arriv
     assert not late.on_plan and 0.2 < late.grow_m < 0.5
     (timely,) = r1._teammate_footprints(t + 0.3, t + 0.45, here)
     assert timely.on_plan
+
+
+def test_a_person_walking_in_beside_a_silent_teammate_stops_the_robot_on_every_scan():
+    """R2 1.3 m to R1's right falls silent at T (lost broadcasts, or dead); a person walks at
+    1.2 m/s from beyond R2's side into R1's lane, 0.5 m ahead of its bumper. Each scan from
+    T + 0.3 s on — while R2 is placed off plan from a broadcast near the stamp, silent at
+    the arrival — stops R1, as when R2 was not placed at all: R2's footprint grows only by
+    its own speed then, not by what it could have sped up to, so it does not take the person
+    for R2 and keep the walking test from her."""
+    _, r1, _, here = three_seconds_in()
+    assert here is not None
+    here = (here[0], here[1] + 0.5, here[2])  # R2 1.3 m to the right: a 0.5 m gap
+    t_last = r1._teammates["R2"].t_s  # R2's newest broadcast
+    monitor = copy.deepcopy(r1.safety)
+    monitor._seen = []
+    ring = np.linspace(0.0, 2.0 * math.pi, 24, endpoint=False)
+    for k in range(9):
+        stamp = t_last + 0.1 * k
+        arrival = stamp + 0.3
+        y = -1.5 + 1.2 * 0.1 * k  # the person's centre, walking left at 1.2 m/s
+        person = np.stack(
+            [1.0 + 0.15 * np.cos(ring), y + 0.15 * np.sin(ring), np.full(24, 1.0)], axis=1
+        )
+        mates = r1._teammate_footprints(stamp, arrival, here)
+        report = monitor.process_cloud(arrival, stamp, person, here, here, mates)
+        if k >= 3:
+            assert report.stop_front, (k, y, mates)
+        if 3 <= k <= 5:
+            (r2,) = mates  # placed from the broadcast near the stamp, but off plan
+            assert not r2.on_plan
 
 
 def test_a_far_teammate_is_left_out_until_it_could_have_come_near():
