@@ -367,6 +367,12 @@ SLEEP_FACTOR = 1.5
 """How much faster than their top speeds two robots are taken to close the gap between
 them when `RobotRuntime._teammate_footprints` decides for how long to leave a far teammate
 out."""
+IGNORED_WITHIN_S = 0.2
+"""An on-plan teammate is ignored (its footprint masks the cloud's points) only when the
+broadcast it is placed from lies this near the cloud's stamp (clock uncertainty included):
+its footprint grows by speed × that time, and a wider one would hide a person standing next
+to it (0.63 m at 0.4 s for a husky at 0.7 m/s). Farther, it is placed as off plan: an
+obstacle in the narrow lanes. Broadcasts come every 0.1 s: two lost in a row stay within it."""
 SLEEP_SLACK_M = 0.5
 """How much nearer than its distance a far teammate is taken to be when `RobotRuntime.
 _teammate_footprints` decides for how long to leave it out (for noise in the poses and the
@@ -683,8 +689,10 @@ class RobotRuntime:
         broadcast is often 0.2–0.4 s old when a 0.3 s old cloud arrives, and a teammate the
         scan saw next to us, its points taken for a person walking, stopped us (Listing 7.2
         stopped twice a run on 20 % loss and 200 ms jitter). But a teammate whose newest
-        broadcast is that old at the arrival is placed as off plan, whatever it said: an
-        obstacle in the narrow lanes, never ignored — it may have left its slot since —, and
+        broadcast is that old at the arrival, or placed from a broadcast more than
+        `IGNORED_WITHIN_S` from the stamp, is placed as off plan, whatever it said: an
+        obstacle in the narrow lanes, never ignored (it may have left its slot since; and an
+        ignored footprint grown that much would hide a person standing next to it) —, and
         grown by its own speed around the broadcast × the time between, not by what its
         acceleration could add: the points it masks from the walking test (an off-plan
         teammate's never walk) stay close to where it drives, and a person walking in
@@ -742,7 +750,11 @@ class RobotRuntime:
                     continue
             top, accel = self._mate_motion[role]
             rate = history.rate(sample)
-            on_plan = state.on_plan and state.t_s >= t_arrival + offset - timeout
+            on_plan = (
+                state.on_plan
+                and dt <= IGNORED_WITHIN_S
+                and state.t_s >= t_arrival + offset - timeout
+            )
             if rate is None:
                 speed = top
             elif on_plan:

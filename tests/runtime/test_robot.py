@@ -565,8 +565,37 @@ def test_a_teammate_is_placed_by_the_stamp_and_off_plan_when_silent_at_the_arriv
     # plan: it may have left its slot since it last said so.
     (late,) = r1._teammate_footprints(t + 0.3, t + 0.6, here)
     assert not late.on_plan and 0.2 < late.grow_m < 0.5
-    (timely,) = r1._teammate_footprints(t + 0.3, t + 0.45, here)
+    (timely,) = r1._teammate_footprints(t + 0.1, t + 0.4, here)
     assert timely.on_plan
+    # Its nearest broadcast 0.3 s from the stamp, though it spoke since: off plan too — an
+    # ignored footprint grown that much would hide what stands next to it (below).
+    (distant,) = r1._teammate_footprints(t + 0.3, t + 0.45, here)
+    assert not distant.on_plan
+
+
+def _ring(cx: float, cy: float, r: float = 0.15, n: int = 24) -> np.ndarray:
+    """A person (a ring of LIDAR points, 1 m up) centred at (cx, cy) in base_link."""
+    a = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+    return np.stack([cx + r * np.cos(a), cy + r * np.sin(a), np.full(n, 1.0)], axis=1)
+
+
+def test_a_person_standing_in_the_lane_is_not_hidden_by_an_on_plan_teammates_grown_footprint():
+    """R2 (on plan, 0.8 m to R1's right) placed from a broadcast 0.4 s before a fresh
+    cloud's stamp: its footprint grows by 0.63 m. Ignored as on plan, it hid a person
+    standing in R1's lane 0.3 m ahead of its bumper (every point masked: no stop)."""
+    _, r1, _, here = three_seconds_in()
+    t_last = r1._teammates["R2"].t_s
+    stamp, arrival = t_last + 0.4, t_last + 0.5
+    person = _ring(0.9, 0.0)
+    alone = copy.deepcopy(r1.safety)
+    alone._seen = []
+    assert alone.process_cloud(arrival, stamp, person, here, here, []).stop_front
+    monitor = copy.deepcopy(r1.safety)
+    monitor._seen = []
+    (r2,) = mates = r1._teammate_footprints(stamp, arrival, here)
+    assert not r2.on_plan
+    report = monitor.process_cloud(arrival, stamp, person, here, here, mates)
+    assert report.stop_front and report.n_teammate_masked == 0
 
 
 def test_a_person_walking_in_beside_a_silent_teammate_stops_the_robot_on_every_scan():
