@@ -372,7 +372,11 @@ IGNORED_WITHIN_S = 0.2
 broadcast it is placed from lies this near the cloud's stamp (clock uncertainty included):
 its footprint grows by speed × that time, and a wider one would hide a person standing next
 to it (0.63 m at 0.4 s for a husky at 0.7 m/s). Farther, it is placed as off plan: an
-obstacle in the narrow lanes. Broadcasts come every 0.1 s: two lost in a row stay within it."""
+obstacle in the narrow lanes — the safe side, at a price: robots that a plan keeps closer than
+the lanes' 0.15 m side margin stop for each other when broadcasts are lost. Broadcasts come
+every 0.1 s: with a 0.3 s old cloud those sent after the stamp have arrived, and two lost in
+a row stay within it; with fresher clouds the nearest is often the one before the stamp, and
+two lost already exceed it."""
 SLEEP_SLACK_M = 0.5
 """How much nearer than its distance a far teammate is taken to be when `RobotRuntime.
 _teammate_footprints` decides for how long to leave it out (for noise in the poses and the
