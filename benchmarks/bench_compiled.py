@@ -10,9 +10,10 @@ Cython (pure-Python mode: no annotation or line of it changed), and runs the sim
 Listing 6.3 wide in fresh interpreters, alternating the plain and the compiled runtime (N
 pairs). Printed: the best speed of each, the median ratio of their stepping loops' wall times
 over the pairs, whether the two give the same trace bit for bit, and, from one instrumented
-run of each (bench_sim's breakdown), the time per step in the runtimes and the two ceilings:
-one process whose simulator costs nothing, and every core of the machine busy with nothing
-lost between processes.
+run of each (bench_sim's breakdown), the time per step in the runtimes and the ceilings
+`bench_sim.print_ceilings` prints: one process whose simulator costs nothing, every core of the
+machine busy with nothing lost between processes, and only the runtimes and the ray casting
+shared by the cores.
 
 Needs Cython (`.venv/bin/pip install cython`), a C compiler and the Python headers (Debian:
 gcc, python3-dev); without Cython it says so and exits 2. Cython is not a
